@@ -1,0 +1,24 @@
+"""jaxarray: a differentiable simulator of deployable solar arrays with clearance joints."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from .config import Config  # noqa: E402
+from .params import Design, InvalidParameterError, Params, validate_design, validate_params  # noqa: E402
+from .simulate import Result, simulate  # noqa: E402
+from .system import ArraySystem  # noqa: E402
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ArraySystem",
+    "Config",
+    "Design",
+    "InvalidParameterError",
+    "Params",
+    "Result",
+    "simulate",
+    "validate_design",
+    "validate_params",
+]

@@ -1,0 +1,136 @@
+"""Planar gradient-deficient ANCF Euler-Bernoulli beam (Shabana; Berzeri & Shabana 2000).
+
+Node coordinates ``[r, dr/dx]`` (4 per node), cubic Hermite shape functions in xi = x / l:
+S1 = 1 - 3 xi^2 + 2 xi^3, S2 = l (xi - 2 xi^2 + xi^3), S3 = 3 xi^2 - 2 xi^3, S4 = l (xi^3 - xi^2).
+
+Strain measures (documented choice, MODEL.md §1): axial Green strain
+``eps = (r_x . r_x - 1) / 2`` and exact curvature ``kappa = (r_x x r_xx) / |r_x|^3``; elastic
+energy ``U = 1/2 int (EA eps^2 + EI kappa^2) dx`` by Gauss-Legendre quadrature. Structural
+damping is Kelvin-Voigt: the generalized stresses are ``EA (eps + eta eps_dot)`` and
+``EI (kappa + eta kappa_dot)``. Both measures are invariant under rigid motion, so a rigid
+rotation stores no energy.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ..params import Params
+from .base import AbstractPanel
+
+
+def _gauss01(n: int) -> tuple[np.ndarray, np.ndarray]:
+    x, w = np.polynomial.legendre.leggauss(n)
+    return 0.5 * (x + 1.0), 0.5 * w
+
+
+def _shape(xi, l):
+    """Shape functions and their first and second xi-derivatives, each ``(len(xi), 4)``."""
+    s = jnp.stack([1 - 3 * xi**2 + 2 * xi**3, l * (xi - 2 * xi**2 + xi**3),
+                   3 * xi**2 - 2 * xi**3, l * (xi**3 - xi**2)], -1)
+    ds = jnp.stack([-6 * xi + 6 * xi**2, l * (1 - 4 * xi + 3 * xi**2),
+                    6 * xi - 6 * xi**2, l * (3 * xi**2 - 2 * xi)], -1)
+    dds = jnp.stack([-6 + 12 * xi, l * (-4 + 6 * xi), 6 - 12 * xi, l * (6 * xi - 2)], -1)
+    return s, ds, dds
+
+
+def element_mass_matrix(rho_a, l) -> Float[Array, "8 8"]:
+    """``rho A int_0^l S^T S dx`` for one element (exact with 4 Gauss points)."""
+    xi, w = _gauss01(4)
+    s, _, _ = _shape(jnp.asarray(xi), l)
+    m4 = jnp.einsum("g,gi,gj->ij", jnp.asarray(w), s, s) * rho_a * l
+    return jnp.kron(m4, jnp.eye(2))
+
+
+def element_strains(e: Float[Array, " 8"], l, n_gauss: int) -> tuple[Array, Array]:
+    """Axial Green strain and curvature [1/m] at the element's Gauss points."""
+    xi, _ = _gauss01(n_gauss)
+    _, ds, dds = _shape(jnp.asarray(xi), l)
+    nodes = e.reshape(4, 2)
+    rx = ds @ nodes / l
+    rxx = dds @ nodes / l**2
+    eps = 0.5 * (jnp.sum(rx * rx, -1) - 1.0)
+    cross = rx[:, 0] * rxx[:, 1] - rx[:, 1] * rxx[:, 0]
+    kappa = cross / jnp.sum(rx * rx, -1) ** 1.5
+    return eps, kappa
+
+
+class ANCFPanel(AbstractPanel):
+    """A panel of ``n_elements`` ANCF beam elements: ``4 (n_elements + 1)`` coordinates."""
+
+    n_elements: int = eqx.field(static=True)
+    n_gauss: int = eqx.field(static=True, default=5)
+
+    @property
+    def n_coords(self) -> int:
+        return 4 * (self.n_elements + 1)
+
+    @property
+    def n_constraints(self) -> int:
+        return 0
+
+    @property
+    def _element_index(self) -> np.ndarray:
+        return 4 * np.arange(self.n_elements)[:, None] + np.arange(8)[None, :]
+
+    def _section(self, params: Params):
+        area = params.panel_width * params.panel_thickness
+        inertia = params.panel_width * params.panel_thickness**3 / 12.0
+        return (params.panel_density * area, params.panel_modulus * area,
+                params.panel_modulus * inertia, params.panel_length / self.n_elements)
+
+    def mass_matrix(self, params: Params) -> Float[Array, "n n"]:
+        rho_a, _, _, l = self._section(params)
+        me = element_mass_matrix(rho_a, l)
+        idx = self._element_index
+        m = jnp.zeros((self.n_coords, self.n_coords))
+        return m.at[idx[:, :, None], idx[:, None, :]].add(jnp.broadcast_to(me, (self.n_elements, 8, 8)))
+
+    def initial_coords(self, root, direction, params: Params):
+        l = params.panel_length / self.n_elements
+        s = jnp.arange(self.n_elements + 1) * l
+        pos = root[None, :] + s[:, None] * direction[None, :]
+        slope = jnp.broadcast_to(direction, pos.shape)
+        return jnp.concatenate([pos, slope], axis=1).reshape(-1)
+
+    def root(self, q):
+        return q[0:2], q[2:4]
+
+    def tip(self, q):
+        return q[-4:-2], q[-2:]
+
+    def _element_force(self, e, ev, params: Params):
+        _, ea, ei, l = self._section(params)
+        _, w = _gauss01(self.n_gauss)
+        strains = lambda x: element_strains(x, l, self.n_gauss)  # noqa: E731
+        (eps, kap), (deps, dkap) = jax.jvp(strains, (e,), (ev,))
+        eta = params.panel_damping
+        sig = (jnp.asarray(w) * l * ea * (eps + eta * deps), jnp.asarray(w) * l * ei * (kap + eta * dkap))
+        _, vjp = jax.vjp(strains, e)
+        return -vjp(sig)[0]
+
+    def internal_force(self, q, v, params: Params):
+        idx = self._element_index
+        fe = jax.vmap(self._element_force, (0, 0, None))(q[idx], v[idx], params)
+        return jnp.zeros(self.n_coords).at[idx].add(fe)
+
+    def internal_jacobians(self, q, v, params: Params):
+        idx = self._element_index
+        jac = jax.vmap(jax.jacfwd(self._element_force, argnums=(0, 1)), (0, 0, None))
+        dq, dv = jac(q[idx], v[idx], params)
+        z = jnp.zeros((self.n_coords, self.n_coords))
+        ii, jj = idx[:, :, None], idx[:, None, :]
+        return z.at[ii, jj].add(-dq), z.at[ii, jj].add(-dv)
+
+    def elastic_energy(self, q, params: Params):
+        _, ea, ei, l = self._section(params)
+        _, w = _gauss01(self.n_gauss)
+        eps, kap = jax.vmap(lambda e: element_strains(e, l, self.n_gauss))(q[self._element_index])
+        return 0.5 * l * jnp.sum(jnp.asarray(w) * (ea * eps**2 + ei * kap**2))
+
+    def constraints(self, q, params: Params):
+        return jnp.zeros((0,))

@@ -1,0 +1,86 @@
+"""Static configuration: everything that fixes array shapes or the compiled program.
+
+A change here recompiles; values that vmap live in :class:`jaxarray.Params`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+from .params import InvalidParameterError
+
+__all__ = ["Config"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """How to simulate (hashable, so it is a static argument of ``jax.jit``).
+
+    system: ``"flexible"`` (panels are planar ANCF beams) or ``"rigid"`` (rigid NCF panels).
+    joints: ``"clearance"`` (journal-bearing contact) or ``"ideal"`` (pinned revolute joints).
+    n_panels: panels in the chain (seed: 2). n_elements: ANCF elements per panel (seed: 5).
+    t_end: simulated time [s]. dt: fixed time step [s]. output_interval: sampling interval of
+    the outputs [s] (rounded to a whole number of steps); the iteration matrix is refreshed
+    once per output interval.
+    rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping).
+    newton_iterations: fixed number of (modified) Newton iterations per step.
+    newton_tol: largest accepted last Newton correction of the coordinates [m]; a step above it,
+    or a non-finite state, marks the run as failed.
+    gauss_points: Gauss-Legendre points per ANCF element for the elastic forces.
+    """
+
+    system: Literal["flexible", "rigid"] = "flexible"
+    joints: Literal["clearance", "ideal"] = "clearance"
+    n_panels: int = 2
+    n_elements: int = 5
+    t_end: float = 8.0
+    dt: float = 2.0e-5
+    output_interval: float = 1.0e-3
+    rho_inf: float = 0.8
+    newton_iterations: int = 4
+    newton_tol: float = 1.0e-6
+    gauss_points: int = 5
+
+    def __post_init__(self):
+        if self.system not in ("flexible", "rigid"):
+            raise InvalidParameterError(f"system = {self.system!r} must be 'flexible' or 'rigid'")
+        if self.joints not in ("clearance", "ideal"):
+            raise InvalidParameterError(f"joints = {self.joints!r} must be 'clearance' or 'ideal'")
+        for name in ("t_end", "dt", "output_interval", "newton_tol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InvalidParameterError(f"{name} = {v!r} must be a finite number > 0")
+        for name, lo in (("n_panels", 1), ("n_elements", 1), ("newton_iterations", 1),
+                         ("gauss_points", 2)):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= lo):
+                raise InvalidParameterError(f"{name} = {v!r} must be an integer >= {lo}")
+        if not (0.0 <= self.rho_inf <= 1.0):
+            raise InvalidParameterError(f"rho_inf = {self.rho_inf!r} must be in [0, 1]")
+        if self.dt > self.output_interval:
+            raise InvalidParameterError(
+                f"dt = {self.dt!r} must not exceed output_interval = {self.output_interval!r}"
+            )
+        if self.output_interval > self.t_end:
+            raise InvalidParameterError(
+                f"output_interval = {self.output_interval!r} must not exceed t_end = {self.t_end!r}"
+            )
+
+    @property
+    def steps_per_output(self) -> int:
+        """Time steps between two output samples."""
+        return max(1, round(self.output_interval / self.dt))
+
+    @property
+    def n_outputs(self) -> int:
+        """Output samples after the initial one (the run covers n_outputs * output_interval)."""
+        return max(1, round(self.t_end / (self.steps_per_output * self.dt)))
+
+    @property
+    def n_steps(self) -> int:
+        return self.n_outputs * self.steps_per_output
+
+    def replace(self, **changes) -> "Config":
+        return dataclasses.replace(self, **changes)

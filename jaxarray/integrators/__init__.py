@@ -1,0 +1,5 @@
+"""Time integrators."""
+
+from .generalized_alpha import AlphaState, GeneralizedAlpha, IterationMatrix
+
+__all__ = ["AlphaState", "GeneralizedAlpha", "IterationMatrix"]

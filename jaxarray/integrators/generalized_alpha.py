@@ -1,0 +1,150 @@
+"""Generalized-alpha for ``M q_dd + Phi_q^T lambda = Q(q, q_d)``, ``Phi(q) = 0``.
+
+Arnold & Bruls (2007), with Chung & Hulbert's (1993) coefficients from the spectral radius
+rho_inf:  alpha_m = (2 rho - 1)/(rho + 1),  alpha_f = rho/(rho + 1),
+gamma = 1/2 + alpha_f - alpha_m,  beta = (gamma + 1/2)^2 / 4.  Unknowns per step: the
+acceleration a_{n+1} and the multipliers; ``q_{n+1} = q_n + h v_n + h^2 (1/2 - beta) abar_n
++ h^2 beta abar_{n+1}``, ``v_{n+1} = v_n + h (1 - gamma) abar_n + h gamma abar_{n+1}``,
+``(1 - alpha_m) abar_{n+1} + alpha_m abar_n = (1 - alpha_f) a_{n+1} + alpha_f a_n``.
+
+Newton (modified): the iteration matrix is
+``J = [[M + (gamma' C + K)/beta', Phi_q^T], [Phi_q, 0]]`` with beta' = (1 - alpha_m) /
+(h^2 beta (1 - alpha_f)) and gamma' = gamma / (h beta), the constraint rows scaled by beta'.
+It is split into a slowly varying part J_s (mass, the bodies' internal stiffness and damping,
+constraint gradients), inverted once per refresh, and the mechanism part ``G^T H G`` (contact,
+friction, springs, latches, controller) in the r interface coordinates s = g(q), re-evaluated
+at every iteration (contact onsets inside a step need it) and applied by the Woodbury identity with an r x r solve (r = 11 for the seed).
+So a step costs a few matrix-vector products and force evaluations, no factorization.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+
+class AlphaState(eqx.Module):
+    """q, v, a (acceleration), abar (algorithmic acceleration), lam (multipliers)."""
+
+    q: Float[Array, " n"]
+    v: Float[Array, " n"]
+    a: Float[Array, " n"]
+    abar: Float[Array, " n"]
+    lam: Float[Array, " m"]
+
+
+class IterationMatrix(eqx.Module):
+    """The refreshed part of the iteration matrix: J_s^{-1}, Y = J_s^{-1} U, W = U^T Y, G."""
+
+    inverse: Float[Array, "nm nm"]
+    y: Float[Array, "nm r"]
+    w: Float[Array, "r r"]
+    g: Float[Array, "r n"]
+
+
+class StepProblem(eqx.Module):
+    """Callables of one configuration at fixed parameters (closed over by the caller).
+
+    force(q, v) -> Q; constraints(q) -> Phi; interface(q) -> s; interface_force(s, s_dot) -> f;
+    internal_jacobians(q, v) -> (K, C); mass: M.
+    """
+
+    mass: Float[Array, "n n"]
+    force: Callable
+    constraints: Callable
+    interface: Callable
+    interface_force: Callable
+    internal_jacobians: Callable
+
+
+class GeneralizedAlpha(eqx.Module):
+    """Fixed-step generalized-alpha with a fixed number of modified Newton iterations."""
+
+    h: float = eqx.field(static=True)
+    rho_inf: float = eqx.field(static=True, default=0.8)
+    iterations: int = eqx.field(static=True, default=3)
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float]:
+        r = self.rho_inf
+        am = (2 * r - 1) / (r + 1)
+        af = r / (r + 1)
+        gamma = 0.5 + af - am
+        beta = 0.25 * (gamma + 0.5) ** 2
+        return am, af, gamma, beta
+
+    @property
+    def beta_prime(self) -> float:
+        am, af, _, beta = self.coefficients
+        return (1 - am) / (self.h**2 * beta * (1 - af))
+
+    @property
+    def gamma_prime(self) -> float:
+        _, _, gamma, beta = self.coefficients
+        return gamma / (self.h * beta)
+
+    def init(self, problem: StepProblem, q, v) -> AlphaState:
+        """Consistent initial acceleration and multipliers from the KKT system at rest or in motion."""
+        n = q.shape[0]
+        gq = jax.jacrev(problem.constraints)(q)
+        m = gq.shape[0]
+        hess_vv = jax.jvp(lambda x: jax.jvp(problem.constraints, (x,), (v,))[1], (q,), (v,))[1]
+        kkt = jnp.block([[problem.mass, gq.T], [gq, jnp.zeros((m, m))]])
+        sol = jnp.linalg.solve(kkt, jnp.concatenate([problem.force(q, v), -hess_vv]))
+        a = sol[:n]
+        return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:])
+
+    def iteration_matrix(self, problem: StepProblem, state: AlphaState) -> IterationMatrix:
+        """Invert the slowly varying part of the iteration matrix at ``state``."""
+        bp, gp = self.beta_prime, self.gamma_prime
+        k, c = problem.internal_jacobians(state.q, state.v)
+        s = problem.mass + (gp * c + k) / bp
+        gq = jax.jacrev(problem.constraints)(state.q)
+        m = gq.shape[0]
+        js = jnp.block([[s, gq.T], [gq, jnp.zeros((m, m))]])
+        inverse = jnp.linalg.inv(js)
+        g = jax.jacrev(problem.interface)(state.q)
+        u = jnp.concatenate([g.T, jnp.zeros((m, g.shape[0]))])
+        y = inverse @ u
+        return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g)
+
+    def step(self, problem: StepProblem, state: AlphaState, matrix: IterationMatrix):
+        """One step. Returns (new state, max |last Newton correction of q|)."""
+        am, af, gamma, beta = self.coefficients
+        h, bp, gp = self.h, self.beta_prime, self.gamma_prime
+        n = state.q.shape[0]
+        q_pred = state.q + h * state.v + h * h * (0.5 - beta) * state.abar
+        v_pred = state.v + h * (1 - gamma) * state.abar
+        abar_base = (af * state.a - am * state.abar) / (1 - am)
+        c_ab = (1 - af) / (1 - am)
+
+        def kinematics(a):
+            abar = abar_base + c_ab * a
+            return q_pred + h * h * beta * abar, v_pred + h * gamma * abar
+
+        def newton(carry, _):
+            a, lam, _ = carry
+            q, v = kinematics(a)
+            # Mechanism block at the current iterate: H = -(f_s + gamma' f_sdot) / beta'.
+            s, s_dot = jax.jvp(problem.interface, (q,), (v,))
+            fs, fsd = jax.jacfwd(problem.interface_force, argnums=(0, 1))(s, s_dot)
+            hmat = -(gp * fsd + fs) / bp
+            r = hmat.shape[0]
+            # P = H (I + W H)^{-1}, so that J^{-1} b = x0 - Y P G x0 with x0 = J_s^{-1} b (Woodbury).
+            p = jnp.linalg.solve((jnp.eye(r) + matrix.w @ hmat).T, hmat.T).T
+            phi, phi_vjp = jax.vjp(problem.constraints, q)
+            res = problem.mass @ a + phi_vjp(lam)[0] - problem.force(q, v)
+            rhs = -jnp.concatenate([res, bp * phi])
+            x0 = matrix.inverse @ rhs
+            x = x0 - matrix.y @ (p @ (matrix.g @ x0[:n]))
+            return (a + x[:n], lam + x[n:], jnp.max(jnp.abs(x[:n])) / bp), None
+
+        (a, lam, dq), _ = jax.lax.scan(newton, (state.a, state.lam, jnp.zeros(())), None,
+                                       length=self.iterations)
+        abar = abar_base + c_ab * a
+        q, v = kinematics(a)
+        return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam), dq

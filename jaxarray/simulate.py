@@ -1,0 +1,175 @@
+"""``simulate(params, design, config)``: one deployment, a pure function of arrays.
+
+Nested ``lax.scan``: the outer scan is over output samples (the iteration matrix is refreshed
+at each), the inner over time steps. Peak contact force, peak lock torque and the contact
+impulse are accumulated at every step, so indices computed from the samples do not miss
+short impacts. A run whose state turns non-finite or whose Newton correction stays above
+``config.newton_tol`` is frozen and flagged with the time it failed.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float
+
+from .config import Config
+from .integrators import AlphaState, GeneralizedAlpha
+from .integrators.generalized_alpha import StepProblem
+from .params import Design, Params, validate_design, validate_params
+from .system import ArraySystem, MechanismState
+
+__all__ = ["Result", "simulate"]
+
+
+class Result(eqx.Module):
+    """Sampled outputs of one run (leading axis: samples, ``n_outputs + 1`` including t = 0).
+
+    t [s]; theta: hinge angles (n, h) [rad]; psi: chord angles (n, h) [rad]; phi: hub angle [rad];
+    contact_force: normal contact force at each joint (n, j) [N] (the reaction force for ideal
+    joints); contact_force_peak: its maximum over the preceding output interval [N];
+    impulse: cumulative integral of contact_force from t = 0 (n, j) [N s];
+    lock_torque (n, h) [N m] and lock_torque_peak (max |.| over the interval); ccl_torque:
+    cable-loop torque (n, h - 1) [N m]; energy: total mechanical energy [J].
+    latch_time: time each latch engaged [s] (NaN if never); failed: the run diverged;
+    failure_time [s] (NaN if not failed); newton_correction: largest final Newton correction [m].
+    """
+
+    t: Float[Array, " n"]
+    theta: Float[Array, "n h"]
+    psi: Float[Array, "n h"]
+    phi: Float[Array, " n"]
+    contact_force: Float[Array, "n j"]
+    contact_force_peak: Float[Array, "n j"]
+    impulse: Float[Array, "n j"]
+    lock_torque: Float[Array, "n h"]
+    lock_torque_peak: Float[Array, "n h"]
+    ccl_torque: Float[Array, "n l"]
+    energy: Float[Array, " n"]
+    latch_time: Float[Array, " h"]
+    failed: Bool[Array, ""]
+    failure_time: Float[Array, ""]
+    newton_correction: Float[Array, ""]
+
+
+class _Carry(eqx.Module):
+    alpha: AlphaState
+    mech: MechanismState
+    failed: Bool[Array, ""]
+    failure_time: Float[Array, ""]
+    newton: Float[Array, ""]
+    force: Float[Array, " j"]
+    peak_force: Float[Array, " j"]
+    impulse: Float[Array, " j"]
+    lock: Float[Array, " h"]
+    peak_lock: Float[Array, " h"]
+    ccl: Float[Array, " l"]
+
+
+def _is_concrete(tree) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
+
+
+def simulate(params: Params, design: Design, config: Config = Config()) -> Result:
+    """Simulate one deployment. Values are validated first when they are concrete (not traced).
+
+    Compiles once per ``config``; vmap over any field of ``params`` or ``design``.
+    """
+    if _is_concrete((params, design)):
+        validate_params(params, n_hinges=config.n_panels)
+        validate_design(design)
+    return _simulate(params, design, config)
+
+
+def _problem(system: ArraySystem, params: Params, design: Design, mech: MechanismState) -> StepProblem:
+    return StepProblem(
+        mass=system.mass_matrix(params),
+        force=lambda q, v: system.force(q, v, mech, params, design)[0],
+        constraints=lambda q: system.constraints(q, params),
+        interface=lambda q: system.interface(q, params),
+        interface_force=lambda s, sd: system.mechanism_forces(s, sd, mech, params, design).f,
+        internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
+    )
+
+
+def _joint_forces(system: ArraySystem, out, lam) -> Array:
+    """Normal contact force per joint, or the reaction-force magnitude of ideal joints."""
+    if system.clearance:
+        return out.contact_normal
+    pairs = lam[system.n_constraints - 2 * system.n_hinges:].reshape(system.n_hinges, 2)
+    return jnp.sqrt(jnp.sum(pairs**2, axis=-1))
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _simulate(params: Params, design: Design, config: Config) -> Result:
+    system = ArraySystem(config)
+    integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations)
+    h, nsub = config.dt, config.steps_per_output
+    dtype = jnp.result_type(float)
+
+    q0 = system.initial_coords(params)
+    v0 = jnp.zeros_like(q0)
+    mech0 = system.initial_mechanism_state(params)
+    alpha0 = integ.init(_problem(system, params, design, mech0), q0, v0)
+    _, out0 = system.force(q0, v0, mech0, params, design)
+    f0 = _joint_forces(system, out0, alpha0.lam)
+    zeros_j = jnp.zeros_like(f0)
+    carry0 = _Carry(alpha=alpha0, mech=mech0, failed=jnp.array(False), failure_time=jnp.array(jnp.nan, dtype),
+                    newton=jnp.zeros((), dtype), force=f0, peak_force=f0, impulse=zeros_j,
+                    lock=out0.lock_torque, peak_lock=jnp.abs(out0.lock_torque), ccl=out0.ccl_torque)
+
+    def one_step(matrix, carry: _Carry, step_index):
+        t_new = (step_index + 1) * h
+        problem = _problem(system, params, design, carry.mech)
+        alpha, dq = integ.step(problem, carry.alpha, matrix)
+        mech = system.update_mechanism_state(carry.mech, alpha.q, alpha.v, t_new, params)
+        _, out = system.force(alpha.q, alpha.v, mech, params, design)
+        force = _joint_forces(system, out, alpha.lam)
+        finite = jnp.all(jnp.isfinite(alpha.q)) & jnp.all(jnp.isfinite(alpha.v)) & jnp.all(jnp.isfinite(force))
+        ok = finite & (dq <= config.newton_tol) & ~carry.failed
+        keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new, old)  # noqa: E731
+        return _Carry(
+            alpha=keep(alpha, carry.alpha),
+            mech=keep(mech, carry.mech),
+            failed=carry.failed | ~ok,
+            failure_time=jnp.where(carry.failed | ok, carry.failure_time, t_new),
+            newton=jnp.where(ok, jnp.maximum(carry.newton, dq), carry.newton),
+            force=jnp.where(ok, force, carry.force),
+            peak_force=jnp.where(ok, jnp.maximum(carry.peak_force, force), carry.peak_force),
+            impulse=carry.impulse + jnp.where(ok, 0.5 * h * (force + carry.force), 0.0),
+            lock=jnp.where(ok, out.lock_torque, carry.lock),
+            peak_lock=jnp.where(ok, jnp.maximum(carry.peak_lock, jnp.abs(out.lock_torque)), carry.peak_lock),
+            ccl=jnp.where(ok, out.ccl_torque, carry.ccl),
+        )
+
+    def sample(carry: _Carry):
+        a = carry.alpha
+        return dict(
+            theta=system.hinge_angles(a.q, params), psi=system.chord_angles(a.q, params),
+            phi=system.hub_angle(a.q), contact_force=carry.force, contact_force_peak=carry.peak_force,
+            impulse=carry.impulse, lock_torque=carry.lock, lock_torque_peak=carry.peak_lock,
+            ccl_torque=carry.ccl, energy=system.energy(a.q, a.v, carry.mech, params, design),
+        )
+
+    def one_output(carry: _Carry, k):
+        problem = _problem(system, params, design, carry.mech)
+        matrix = integ.iteration_matrix(problem, carry.alpha)
+        carry = eqx.tree_at(lambda c: (c.peak_force, c.peak_lock), carry, (carry.force, jnp.abs(carry.lock)))
+        carry, _ = jax.lax.scan(lambda c, i: (one_step(matrix, c, i), None), carry,
+                                k * nsub + jnp.arange(nsub))
+        return carry, sample(carry)
+
+    first = sample(carry0)
+    final, samples = jax.lax.scan(one_output, carry0, jnp.arange(config.n_outputs))
+    series = {key: jnp.concatenate([first[key][None], samples[key]]) for key in first}
+    return Result(
+        t=jnp.arange(config.n_outputs + 1) * (nsub * h),
+        latch_time=final.mech.latch_time,
+        failed=final.failed,
+        failure_time=final.failure_time,
+        newton_correction=final.newton,
+        **series,
+    )

@@ -1,0 +1,313 @@
+"""The assembled array: a chain hub -> panel 1 -> ... -> panel n, from a :class:`Config`.
+
+Coordinates ``q`` stack the bodies' own coordinates (hub NCF 4, then each panel); bodies share
+none (MODEL.md §1). Hinge k joins panel k's root to its parent (the hub's bearing point for
+k = 0, panel k-1's tip otherwise); each hinge carries a torsion spring and a latch, each pair
+of neighbouring hinges a cable loop, and the hub an attitude controller.
+
+Every joint and mechanism force is written in a small vector of *interface coordinates*
+``s(q)``: per clearance joint the eccentricity e (2) and the angles of journal and bearing,
+then the hinge angles theta (one per hinge), then the hub angle phi. The system's force is
+``Q = Q_internal(q, v) + ds/dq^T f(s, s_dot)``; the integrator uses the same split to keep the
+mechanism part of its iteration matrix as a low-rank term.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float
+
+from .bodies import ANCFPanel, AbstractPanel, NCFHub, NCFPanel
+from .config import Config
+from .joints import clearance_force, contact_potential, ideal_joint_constraint, update_impact_velocity
+from .mechanisms import (
+    attitude_potential,
+    attitude_torque,
+    ccl_potential,
+    ccl_torques,
+    latch_potential,
+    latch_torque,
+    spring_potential,
+    spring_torque,
+)
+from .params import Design, Params
+from .smoothing import angle_between, direction_angle, rotate
+
+
+class MechanismState(eqx.Module):
+    """Discrete states carried from step to step.
+
+    engaged: latch engaged flag per hinge (persistent). latch_time: time each latch engaged [s]
+    (NaN before). approach_speed: Lankarani-Nikravesh impact-velocity memory per clearance joint [m/s].
+    """
+
+    engaged: Bool[Array, " h"]
+    latch_time: Float[Array, " h"]
+    approach_speed: Float[Array, " j"]
+
+
+class MechanismOutput(eqx.Module):
+    """Interface forces and the per-step quantities the outputs record."""
+
+    f: Float[Array, " r"]
+    contact_normal: Float[Array, " j"]
+    lock_torque: Float[Array, " h"]
+    ccl_torque: Float[Array, " l"]
+
+
+class ArraySystem(eqx.Module):
+    """The deployable array of ``config``: layout, mass matrix, forces, constraints, energy."""
+
+    config: Config = eqx.field(static=True)
+    panels: tuple[AbstractPanel, ...]
+
+    def __init__(self, config: Config):
+        self.config = config
+        if config.system == "flexible":
+            panel = ANCFPanel(n_elements=config.n_elements, n_gauss=config.gauss_points)
+        else:
+            panel = NCFPanel()
+        self.panels = tuple(panel for _ in range(config.n_panels))
+
+    # ---- layout -------------------------------------------------------------------------
+    @property
+    def n_hinges(self) -> int:
+        return self.config.n_panels
+
+    @property
+    def clearance(self) -> bool:
+        return self.config.joints == "clearance"
+
+    @property
+    def n_clearance(self) -> int:
+        return self.n_hinges if self.clearance else 0
+
+    @property
+    def offsets(self) -> tuple[int, ...]:
+        off = [NCFHub.n_coords]
+        for p in self.panels:
+            off.append(off[-1] + p.n_coords)
+        return tuple(off)
+
+    @property
+    def n_coords(self) -> int:
+        return self.offsets[-1]
+
+    @property
+    def n_constraints(self) -> int:
+        ideal = 0 if self.clearance else 2 * self.n_hinges
+        return NCFHub.n_constraints + sum(p.n_constraints for p in self.panels) + ideal
+
+    @property
+    def n_interface(self) -> int:
+        return 4 * self.n_clearance + self.n_hinges + 1
+
+    def _panel_q(self, q, k):
+        off = self.offsets
+        return q[off[k]:off[k + 1]]
+
+    # ---- geometry (MODEL.md §2, "Geometry") --------------------------------------------
+    @staticmethod
+    def fold_angle(k: int) -> float:
+        """Angle from the parent's direction to panel k's root direction when folded [rad]."""
+        return -0.5 * math.pi if k == 0 else math.pi
+
+    @staticmethod
+    def hinge_sign(k: int) -> float:
+        """+1 when panel k deploys counter-clockwise relative to its parent (accordion fold)."""
+        return 1.0 if k % 2 == 0 else -1.0
+
+    @staticmethod
+    def bearing_local(params: Params) -> Float[Array, "2"]:
+        """Hinge 1's bearing on the hub, in hub coordinates: the corner (side/2, side/2) [m]."""
+        return jnp.stack([params.hub_side / 2, params.hub_side / 2])
+
+    def initial_coords(self, params: Params) -> Float[Array, " n"]:
+        """Folded, undeformed, journals centred (MODEL.md §2)."""
+        q_hub = NCFHub.initial_coords(params, jnp.zeros(2), jnp.zeros(()))
+        parts = [q_hub]
+        root = NCFHub.point(q_hub, self.bearing_local(params), params)
+        direction = NCFHub.axis(q_hub) / (params.hub_side / 2)
+        for k, panel in enumerate(self.panels):
+            direction = rotate(direction, self.fold_angle(k))
+            qk = panel.initial_coords(root, direction, params)
+            parts.append(qk)
+            root, _ = panel.tip(qk)
+        return jnp.concatenate(parts)
+
+    def mass_matrix(self, params: Params) -> Float[Array, "n n"]:
+        blocks = [NCFHub.mass_matrix(params)] + [p.mass_matrix(params) for p in self.panels]
+        return jax.scipy.linalg.block_diag(*blocks)
+
+    # ---- kinematics ---------------------------------------------------------------------
+    def _hinge_frames(self, q, params: Params):
+        """Per hinge: (bearing point, parent direction, journal point, child root direction)."""
+        q_hub = q[:4]
+        parent_point = NCFHub.point(q_hub, self.bearing_local(params), params)
+        parent_dir = NCFHub.axis(q_hub)
+        frames = []
+        for k, panel in enumerate(self.panels):
+            qk = self._panel_q(q, k)
+            root, root_dir = panel.root(qk)
+            frames.append((parent_point, parent_dir, root, root_dir))
+            parent_point, parent_dir = panel.tip(qk)
+        return frames
+
+    def _relative_angle(self, k: int, parent_dir, child_dir, params: Params):
+        """Deployment angle of hinge k, 0 folded, positive in the deployment sense, measured
+        about a reference halfway to the lock angle so it is continuous over (-pi, pi) around it."""
+        sign = self.hinge_sign(k)
+        mid = 0.5 * jnp.asarray(params.lock_angle)[k]
+        ref = rotate(parent_dir, self.fold_angle(k) + sign * mid)
+        return mid + sign * angle_between(ref, child_dir)
+
+    def hinge_angles(self, q, params: Params) -> Float[Array, " h"]:
+        """theta_i from the end slopes (ANCF) or body axes (rigid) [rad] (MODEL.md §3)."""
+        frames = self._hinge_frames(q, params)
+        return jnp.stack([self._relative_angle(k, f[1], f[3], params) for k, f in enumerate(frames)])
+
+    def chord_angles(self, q, params: Params) -> Float[Array, " h"]:
+        """psi_i: as theta_i but with each panel's root-to-tip chord (MODEL.md §4) [rad]."""
+        parent = NCFHub.axis(q[:4])
+        out = []
+        for k, panel in enumerate(self.panels):
+            qk = self._panel_q(q, k)
+            chord = panel.tip(qk)[0] - panel.root(qk)[0]
+            out.append(self._relative_angle(k, parent, chord, params))
+            parent = chord
+        return jnp.stack(out)
+
+    @staticmethod
+    def hub_angle(q) -> Float[Array, ""]:
+        """Hub attitude phi [rad]."""
+        return direction_angle(NCFHub.axis(q[:4]))
+
+    def interface(self, q, params: Params) -> Float[Array, " r"]:
+        """Interface coordinates s(q): [e_k, alpha_J,k, alpha_B,k]* (clearance), theta, phi."""
+        frames = self._hinge_frames(q, params)
+        parts = []
+        if self.clearance:
+            for bearing, parent_dir, journal, child_dir in frames:
+                parts.append(journal - bearing)
+                parts.append(jnp.stack([direction_angle(child_dir), direction_angle(parent_dir)]))
+        parts.append(self.hinge_angles(q, params))
+        parts.append(self.hub_angle(q)[None])
+        return jnp.concatenate(parts)
+
+    def constraints(self, q, params: Params) -> Float[Array, " m"]:
+        """Phi(q): hub rigidity, rigid-panel rigidity, and pinned joints when ideal."""
+        parts = [NCFHub.constraints(q[:4], params)]
+        parts += [p.constraints(self._panel_q(q, k), params) for k, p in enumerate(self.panels)]
+        if not self.clearance:
+            for bearing, _, journal, _ in self._hinge_frames(q, params):
+                parts.append(ideal_joint_constraint(journal, bearing))
+        return jnp.concatenate(parts)
+
+    # ---- forces -------------------------------------------------------------------------
+    def _split(self, s):
+        nc, h = self.n_clearance, self.n_hinges
+        joints = s[: 4 * nc].reshape(nc, 4)
+        return joints, s[4 * nc: 4 * nc + h], s[-1]
+
+    def mechanism_forces(self, s, s_dot, state: MechanismState, params: Params,
+                         design: Design) -> MechanismOutput:
+        """Generalized forces conjugate to s (N on e, N m on angles) and recorded quantities."""
+        joints, theta, phi = self._split(s)
+        joints_dot, theta_dot, phi_dot = self._split(s_dot)
+        parts = []
+        normals = []
+        for k in range(self.n_clearance):
+            c = clearance_force(joints[k, :2], joints_dot[k, :2], joints_dot[k, 2], joints_dot[k, 3],
+                                state.approach_speed[k], params)
+            parts.append(jnp.concatenate([c.force, jnp.stack([c.moment_journal, c.moment_bearing])]))
+            normals.append(c.normal)
+        lock = latch_torque(theta, theta_dot, state.engaged, params)
+        tau_ccl, loop = ccl_torques(theta, theta_dot, params)
+        tau = spring_torque(theta, design, params) + lock + tau_ccl
+        parts.append(tau)
+        parts.append(attitude_torque(phi, phi_dot, params)[None])
+        return MechanismOutput(
+            f=jnp.concatenate(parts),
+            contact_normal=jnp.stack(normals) if normals else jnp.zeros((0,)),
+            lock_torque=lock,
+            ccl_torque=loop,
+        )
+
+    def internal_force(self, q, v, params: Params) -> Float[Array, " n"]:
+        parts = [jnp.zeros(4)]
+        parts += [p.internal_force(self._panel_q(q, k), self._panel_q(v, k), params)
+                  for k, p in enumerate(self.panels)]
+        return jnp.concatenate(parts)
+
+    def internal_jacobians(self, q, v, params: Params) -> tuple[Array, Array]:
+        """Block-diagonal (K, C) of the bodies' internal forces."""
+        ks, cs = [jnp.zeros((4, 4))], [jnp.zeros((4, 4))]
+        for k, p in enumerate(self.panels):
+            kk, ck = p.internal_jacobians(self._panel_q(q, k), self._panel_q(v, k), params)
+            ks.append(kk)
+            cs.append(ck)
+        return jax.scipy.linalg.block_diag(*ks), jax.scipy.linalg.block_diag(*cs)
+
+    def force(self, q, v, state: MechanismState, params: Params, design: Design):
+        """Total generalized force Q(q, v) and the mechanism output at (q, v)."""
+        s, s_dot, vjp = _interface_linearization(self, q, v, params)
+        out = self.mechanism_forces(s, s_dot, state, params, design)
+        return self.internal_force(q, v, params) + vjp(out.f)[0], out
+
+    # ---- states and energy --------------------------------------------------------------
+    def initial_mechanism_state(self, params: Params) -> MechanismState:
+        h = self.n_hinges
+        return MechanismState(
+            engaged=jnp.zeros(h, bool),
+            latch_time=jnp.full(h, jnp.nan),
+            approach_speed=jnp.full(self.n_clearance, params.impact_velocity_floor),
+        )
+
+    def update_mechanism_state(self, state: MechanismState, q, v, t, params: Params) -> MechanismState:
+        """After a converged step: latch engagement (persistent) and impact-velocity memory."""
+        theta = self.hinge_angles(q, params)
+        engaged = state.engaged | (theta >= jnp.asarray(params.lock_angle))
+        latch_time = jnp.where(engaged & ~state.engaged, t, state.latch_time)
+        s, s_dot, _ = _interface_linearization(self, q, v, params)
+        joints, _, _ = self._split(s)
+        joints_dot, _, _ = self._split(s_dot)
+        speeds = [update_impact_velocity(joints[k, :2], joints_dot[k, :2], state.approach_speed[k], params)
+                  for k in range(self.n_clearance)]
+        approach = jnp.stack(speeds) if speeds else state.approach_speed
+        return MechanismState(engaged=engaged, latch_time=latch_time, approach_speed=approach)
+
+    def energy(self, q, v, state: MechanismState, params: Params, design: Design) -> Float[Array, ""]:
+        """Total mechanical energy [J]: kinetic, strain, springs, cable loop, latches, contact,
+        and the controller's proportional term ``K_p phi^2 / 2``."""
+        kinetic = 0.5 * v @ self.mass_matrix(params) @ v
+        strain = sum(p.elastic_energy(self._panel_q(q, k), params) for k, p in enumerate(self.panels))
+        theta = self.hinge_angles(q, params)
+        potential = (spring_potential(theta, design, params) + ccl_potential(theta, params)
+                     + latch_potential(theta, state.engaged, params)
+                     + attitude_potential(self.hub_angle(q), params))
+        if self.clearance:
+            for bearing, _, journal, _ in self._hinge_frames(q, params):
+                potential = potential + contact_potential(journal - bearing, params)
+        return kinetic + strain + potential
+
+
+def _interface_linearization(system: ArraySystem, q, v, params: Params):
+    """s(q), s_dot = ds/dq v, and the transpose map f -> ds/dq^T f."""
+    fn = lambda x: system.interface(x, params)  # noqa: E731
+    s, s_dot = jax.jvp(fn, (q,), (v,))
+    _, vjp = jax.vjp(fn, q)
+    return s, s_dot, vjp
+
+
+def interface_jacobian(system: ArraySystem, q, params: Params) -> Float[Array, "r n"]:
+    """G = ds/dq, dense ``(r, n)``."""
+    return jax.jacrev(lambda x: system.interface(x, params))(q)
+
+
+__all__ = ["ArraySystem", "MechanismOutput", "MechanismState", "interface_jacobian"]
+_ = np
