@@ -22,3 +22,7 @@ __all__ = [
     "validate_design",
     "validate_params",
 ]
+
+from .indices import Indices, compute_indices, describe_status  # noqa: E402
+
+__all__ += ["Indices", "compute_indices", "describe_status"]

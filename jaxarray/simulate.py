@@ -73,11 +73,12 @@ def _is_concrete(tree) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
 
 
-def simulate(params: Params, design: Design, config: Config = Config()) -> Result:
+def simulate(params: Params, design: Design, config: Config | None = None) -> Result:
     """Simulate one deployment. Values are validated first when they are concrete (not traced).
 
-    Compiles once per ``config``; vmap over any field of ``params`` or ``design``.
+    Compiles once per ``config`` (default: ``Config()``); vmap over any field of ``params`` or ``design``.
     """
+    config = Config() if config is None else config
     if _is_concrete((params, design)):
         validate_params(params, n_hinges=config.n_panels)
         validate_design(design)
@@ -87,7 +88,7 @@ def simulate(params: Params, design: Design, config: Config = Config()) -> Resul
 def _problem(system: ArraySystem, params: Params, design: Design, mech: MechanismState) -> StepProblem:
     return StepProblem(
         mass=system.mass_matrix(params),
-        force=lambda q, v: system.force(q, v, mech, params, design)[0],
+        internal_force=lambda q, v: system.internal_force(q, v, params),
         constraints=lambda q: system.constraints(q, params),
         interface=lambda q: system.interface(q, params),
         interface_force=lambda s, sd: system.mechanism_forces(s, sd, mech, params, design).f,
@@ -114,7 +115,7 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
     v0 = jnp.zeros_like(q0)
     mech0 = system.initial_mechanism_state(params)
     alpha0 = integ.init(_problem(system, params, design, mech0), q0, v0)
-    _, out0 = system.force(q0, v0, mech0, params, design)
+    out0 = system.mechanism_output(q0, v0, mech0, params, design)
     f0 = _joint_forces(system, out0, alpha0.lam)
     zeros_j = jnp.zeros_like(f0)
     carry0 = _Carry(alpha=alpha0, mech=mech0, failed=jnp.array(False), failure_time=jnp.array(jnp.nan, dtype),
@@ -126,9 +127,9 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
         problem = _problem(system, params, design, carry.mech)
         alpha, dq = integ.step(problem, carry.alpha, matrix)
         mech = system.update_mechanism_state(carry.mech, alpha.q, alpha.v, t_new, params)
-        _, out = system.force(alpha.q, alpha.v, mech, params, design)
+        out = system.mechanism_output(alpha.q, alpha.v, mech, params, design)
         force = _joint_forces(system, out, alpha.lam)
-        finite = jnp.all(jnp.isfinite(alpha.q)) & jnp.all(jnp.isfinite(alpha.v)) & jnp.all(jnp.isfinite(force))
+        finite = jnp.all(jnp.isfinite(alpha.q) & jnp.isfinite(alpha.v)) & jnp.all(jnp.isfinite(force))
         ok = finite & (dq <= config.newton_tol) & ~carry.failed
         keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new, old)  # noqa: E731
         return _Carry(

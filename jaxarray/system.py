@@ -19,10 +19,9 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from .bodies import ANCFPanel, AbstractPanel, NCFHub, NCFPanel
+from .bodies import AbstractPanel, ANCFPanel, NCFHub, NCFPanel
 from .config import Config
 from .joints import clearance_force, contact_potential, ideal_joint_constraint, update_impact_velocity
 from .mechanisms import (
@@ -254,10 +253,15 @@ class ArraySystem(eqx.Module):
         return jax.scipy.linalg.block_diag(*ks), jax.scipy.linalg.block_diag(*cs)
 
     def force(self, q, v, state: MechanismState, params: Params, design: Design):
-        """Total generalized force Q(q, v) and the mechanism output at (q, v)."""
+        """Total generalized force Q(q, v) [N, N m]."""
         s, s_dot, vjp = _interface_linearization(self, q, v, params)
         out = self.mechanism_forces(s, s_dot, state, params, design)
-        return self.internal_force(q, v, params) + vjp(out.f)[0], out
+        return self.internal_force(q, v, params) + vjp(out.f)[0]
+
+    def mechanism_output(self, q, v, state: MechanismState, params: Params, design: Design):
+        """Mechanism forces and recorded quantities at (q, v)."""
+        s, s_dot = jax.jvp(lambda x: self.interface(x, params), (q,), (v,))
+        return self.mechanism_forces(s, s_dot, state, params, design)
 
     # ---- states and energy --------------------------------------------------------------
     def initial_mechanism_state(self, params: Params) -> MechanismState:
@@ -273,7 +277,7 @@ class ArraySystem(eqx.Module):
         theta = self.hinge_angles(q, params)
         engaged = state.engaged | (theta >= jnp.asarray(params.lock_angle))
         latch_time = jnp.where(engaged & ~state.engaged, t, state.latch_time)
-        s, s_dot, _ = _interface_linearization(self, q, v, params)
+        s, s_dot = jax.jvp(lambda x: self.interface(x, params), (q,), (v,))
         joints, _, _ = self._split(s)
         joints_dot, _, _ = self._split(s_dot)
         speeds = [update_impact_velocity(joints[k, :2], joints_dot[k, :2], state.approach_speed[k], params)
@@ -310,4 +314,3 @@ def interface_jacobian(system: ArraySystem, q, params: Params) -> Float[Array, "
 
 
 __all__ = ["ArraySystem", "MechanismOutput", "MechanismState", "interface_jacobian"]
-_ = np

@@ -19,7 +19,7 @@ So a step costs a few matrix-vector products and force evaluations, no factoriza
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
@@ -49,12 +49,13 @@ class IterationMatrix(eqx.Module):
 class StepProblem(eqx.Module):
     """Callables of one configuration at fixed parameters (closed over by the caller).
 
-    force(q, v) -> Q; constraints(q) -> Phi; interface(q) -> s; interface_force(s, s_dot) -> f;
-    internal_jacobians(q, v) -> (K, C); mass: M.
+    The generalized force is ``Q = internal_force(q, v) + ds/dq^T interface_force(s, s_dot)``
+    with ``s = interface(q)``. constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the
+    internal force; mass: M.
     """
 
     mass: Float[Array, "n n"]
-    force: Callable
+    internal_force: Callable
     constraints: Callable
     interface: Callable
     interface_force: Callable
@@ -87,6 +88,13 @@ class GeneralizedAlpha(eqx.Module):
         _, _, gamma, beta = self.coefficients
         return gamma / (self.h * beta)
 
+    @staticmethod
+    def force(problem: StepProblem, q, v):
+        """Q(q, v) = internal force + ds/dq^T f(s, s_dot)."""
+        s, s_dot = jax.jvp(problem.interface, (q,), (v,))
+        _, vjp = jax.vjp(problem.interface, q)
+        return problem.internal_force(q, v) + vjp(problem.interface_force(s, s_dot))[0]
+
     def init(self, problem: StepProblem, q, v) -> AlphaState:
         """Consistent initial acceleration and multipliers from the KKT system at rest or in motion."""
         n = q.shape[0]
@@ -94,7 +102,7 @@ class GeneralizedAlpha(eqx.Module):
         m = gq.shape[0]
         hess_vv = jax.jvp(lambda x: jax.jvp(problem.constraints, (x,), (v,))[1], (q,), (v,))[1]
         kkt = jnp.block([[problem.mass, gq.T], [gq, jnp.zeros((m, m))]])
-        sol = jnp.linalg.solve(kkt, jnp.concatenate([problem.force(q, v), -hess_vv]))
+        sol = jnp.linalg.solve(kkt, jnp.concatenate([self.force(problem, q, v), -hess_vv]))
         a = sol[:n]
         return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:])
 
@@ -131,13 +139,16 @@ class GeneralizedAlpha(eqx.Module):
             q, v = kinematics(a)
             # Mechanism block at the current iterate: H = -(f_s + gamma' f_sdot) / beta'.
             s, s_dot = jax.jvp(problem.interface, (q,), (v,))
-            fs, fsd = jax.jacfwd(problem.interface_force, argnums=(0, 1))(s, s_dot)
+            _, s_vjp = jax.vjp(problem.interface, q)
+            f_and_f = lambda x, xd: (problem.interface_force(x, xd),) * 2  # noqa: E731
+            (fs, fsd), f = jax.jacfwd(f_and_f, argnums=(0, 1), has_aux=True)(s, s_dot)
             hmat = -(gp * fsd + fs) / bp
             r = hmat.shape[0]
             # P = H (I + W H)^{-1}, so that J^{-1} b = x0 - Y P G x0 with x0 = J_s^{-1} b (Woodbury).
             p = jnp.linalg.solve((jnp.eye(r) + matrix.w @ hmat).T, hmat.T).T
+            force = problem.internal_force(q, v) + s_vjp(f)[0]
             phi, phi_vjp = jax.vjp(problem.constraints, q)
-            res = problem.mass @ a + phi_vjp(lam)[0] - problem.force(q, v)
+            res = problem.mass @ a + phi_vjp(lam)[0] - force
             rhs = -jnp.concatenate([res, bp * phi])
             x0 = matrix.inverse @ rhs
             x = x0 - matrix.y @ (p @ (matrix.g @ x0[:n]))

@@ -1,0 +1,399 @@
+"""Command line: ``jaxarray simulate ...`` and ``jaxarray params``.
+
+Exit codes: 0 success; 2 bad input (message ``error: ...`` on stderr, nothing compiled);
+3 the run failed (diverged).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import re
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from . import __version__
+from .config import Config
+from .indices import compute_indices
+from .params import Design, Params, validate_design, validate_params
+from .results import jsonable, run_meta, save_run
+from .simulate import simulate
+
+__all__ = ["main", "parse_angle", "parse_set", "PARAM_UNITS"]
+
+_DEFAULT_CONFIG = Config()
+_DEFAULT_DESIGN = Design()
+
+#: Unit and short description of every :class:`~jaxarray.Params` field (from its docstring).
+PARAM_UNITS: dict[str, tuple[str, str]] = {
+    "hub_side": ("m", "hub square side"),
+    "hub_mass": ("kg", "hub mass"),
+    "hub_inertia": ("kg m^2", "hub moment of inertia about its centre"),
+    "panel_length": ("m", "panel length L"),
+    "panel_width": ("m", "panel width b (out of plane)"),
+    "panel_thickness": ("m", "panel thickness h"),
+    "panel_density": ("kg/m^3", "panel equivalent density rho"),
+    "panel_modulus": ("Pa", "panel Young's modulus E"),
+    "panel_damping": ("s", "Kelvin-Voigt retardation time eta"),
+    "journal_radius": ("m", "journal radius R_J"),
+    "bearing_radius": ("m", "bearing radius R_B (clearance R_B - R_J)"),
+    "journal_modulus": ("Pa", "journal Young's modulus"),
+    "journal_poisson": ("-", "journal Poisson ratio"),
+    "bearing_modulus": ("Pa", "bearing Young's modulus"),
+    "bearing_poisson": ("-", "bearing Poisson ratio"),
+    "restitution": ("-", "restitution coefficient c_e"),
+    "friction": ("-", "friction coefficient mu"),
+    "friction_v0": ("m/s", "friction velocity tolerance v0"),
+    "friction_v1": ("m/s", "friction velocity tolerance v1"),
+    "spring_ratio": ("-", "torsion spring stiffness of each hinge / K"),
+    "lock_angle": ("rad", "lock (deployment) angle of each hinge"),
+    "ccl_stiffness": ("N m/rad", "cable loop stiffness K_c"),
+    "ccl_damping": ("N m s/rad", "cable loop damping C_c"),
+    "latch_stiffness": ("N m/rad", "latch stiffness K_Lk"),
+    "latch_damping": ("N m s/rad", "latch damping C_Lk"),
+    "latch_free_play": ("rad", "latch free play g_L"),
+    "attitude_kp": ("N m/rad", "hub attitude controller K_p"),
+    "attitude_kd": ("N m s/rad", "hub attitude controller K_d"),
+    "settle_tolerance": ("rad", "stabilization band"),
+    "impulse_window": ("s", "impulse window after latching"),
+    "contact_width": ("m", "contact penetration-onset width"),
+    "normal_epsilon": ("m", "eccentricity floor in the normal direction"),
+    "friction_width": ("m/s", "friction ramp / sign smoothing width"),
+    "latch_width": ("rad", "latch stop/hook corner width"),
+    "impact_velocity_floor": ("m/s", "floor of the remembered impact speed"),
+}
+
+_UNSIGNED = r"(?:\d+(?:\.\d*)?|\.\d+)(?:e[+-]?\d+)?"
+_PI_FORM = re.compile(
+    rf"^(?P<sign>[+-])?\s*(?P<coef>{_UNSIGNED})?\s*\*?\s*pi(?:\s*/\s*(?P<den>{_UNSIGNED}))?$")
+
+
+class _Exit(Exception):
+    def __init__(self, code: int):
+        self.code = code
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports ``error: <message>`` and never calls ``sys.exit`` itself."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        print(f"error: {message}", file=sys.stderr)
+        raise _Exit(2)
+
+    def exit(self, status: int = 0, message: str | None = None):  # type: ignore[override]
+        if message:
+            print(message, file=sys.stderr, end="")
+        raise _Exit(status)
+
+
+def parse_angle(text: str, name: str = "angle") -> float:
+    """An angle [rad] from ``"2.1"`` (radians) or a multiple of pi: ``"1.5pi"``, ``"pi"``,
+    ``"0.5*pi"``, ``"1.5π"``, ``"pi/2"``, ``"-0.5 pi"``. Raises ValueError naming ``name``."""
+    s = text.strip().lower().replace("π", "pi")
+    m = _PI_FORM.match(s)
+    if m:
+        coef = float(m["coef"]) if m["coef"] else 1.0
+        if m["sign"] == "-":
+            coef = -coef
+        den = float(m["den"]) if m["den"] else 1.0
+        if den == 0.0:
+            raise ValueError(f"{name} = {text!r}: division by zero")
+        return coef * math.pi / den
+    try:
+        return float(s)
+    except ValueError:
+        raise ValueError(
+            f"{name} = {text!r} is not an angle (give radians, e.g. 2.1, or a multiple of pi, "
+            "e.g. 1.5pi, 0.5*pi, 1.5π)"
+        ) from None
+
+
+def _finite(name: str, value: float, positive: bool = True) -> float:
+    if not math.isfinite(value):
+        raise ValueError(f"{name} = {value!r} is not finite")
+    if positive and value <= 0:
+        raise ValueError(f"{name} = {value!r} must be > 0")
+    return value
+
+
+def _number(name: str, positive: bool = True):
+    def convert(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r} is not a number") from None
+        try:
+            return _finite(name, value, positive)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+
+    return convert
+
+
+def _preload(text: str) -> float:
+    try:
+        value = parse_angle(text, "residual_preload")
+        if not math.isfinite(value):
+            raise ValueError(f"residual_preload = {text!r} is not finite")
+        return value
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def parse_set(items: Sequence[str], params: Params | None = None) -> tuple[Params, dict[str, Any]]:
+    """Apply ``NAME=VALUE`` overrides to ``params`` (default: :class:`Params()`).
+
+    NAME must be a Params field. VALUE is a number (angles may be multiples of pi, e.g. 0.5pi);
+    vector fields (``spring_ratio``, ``lock_angle``) take comma-separated values, one per hinge.
+    Returns the new params and the overrides. Raises ValueError naming the field and value.
+    """
+    params = Params() if params is None else params
+    names = {f.name for f in dataclasses.fields(Params)}
+    changes: dict[str, Any] = {}
+    for item in items:
+        name, sep, raw = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or not name:
+            raise ValueError(f"--set {item!r} must have the form NAME=VALUE")
+        if name not in names:
+            raise ValueError(f"--set {name} = {raw!r}: unknown parameter (see `jaxarray params`)")
+        default = getattr(params, name)
+        parts = [p for p in raw.split(",") if p.strip()]
+        if not parts:
+            raise ValueError(f"{name} = {raw!r}: no value given")
+        values = [parse_angle(p, name) for p in parts]
+        if isinstance(default, (tuple, list)):
+            if len(values) != len(default):
+                raise ValueError(f"{name} = {raw!r} needs {len(default)} comma-separated values")
+            changes[name] = tuple(values)
+        else:
+            if len(values) != 1:
+                raise ValueError(f"{name} = {raw!r} takes a single value")
+            changes[name] = values[0]
+    return params.replace(**changes), changes
+
+
+def _build_parser() -> _Parser:
+    parser = _Parser(
+        prog="jaxarray",
+        description="Simulate the deployment of a two-panel solar array with clearance joints "
+                    "(JAX; SI units throughout).",
+        epilog="Exit codes: 0 ok, 2 invalid input, 3 the simulation failed (diverged). "
+               "Run `jaxarray COMMAND --help` for the options of a command.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
+                                help="'simulate' (one run) or 'params' (list the defaults)")
+    c = _DEFAULT_CONFIG
+    sim = sub.add_parser(
+        "simulate", help="run one deployment and print its evaluation indices",
+        description="Run one deployment and print its evaluation indices: latch time [s], "
+                    "stabilization time [s], peak contact force [N], impulse sum [N s], peak lock "
+                    "torque [N m]. The first run of a configuration compiles (tens of seconds); "
+                    "progress goes to stderr.",
+        epilog="Exit codes: 0 ok, 2 invalid input (nothing is compiled), 3 the run failed. "
+               "Example: jaxarray simulate --system rigid --stiffness 0.3 --residual-preload 1.5pi "
+               "--t-end 6 --json",
+    )
+    sim.add_argument("--system", choices=("flexible", "rigid"), default=c.system,
+                     help="panel model: 'flexible' = ANCF beams (5 elements each), 'rigid' = rigid "
+                          "bodies of the same mass and inertia (default: %(default)s)")
+    sim.add_argument("--joints", choices=("clearance", "ideal"), default=c.joints,
+                     help="joint model: 'clearance' = journal-bearing contact, 'ideal' = pinned "
+                          "revolute joints (default: %(default)s)")
+    sim.add_argument("--stiffness", type=_number("stiffness"), default=float(_DEFAULT_DESIGN.stiffness),
+                     metavar="K",
+                     help="stiffness K of torsion spring 1 [N m/rad], > 0; spring 2 has K/2 "
+                          "(seed range 0.1-0.5; default: %(default)s)")
+    sim.add_argument("--residual-preload", type=_preload, default=float(_DEFAULT_DESIGN.residual_preload),
+                     metavar="THETA_R",
+                     help="residual preload angle theta_r left after latching [rad], >= 0; radians "
+                          "(2.1) or a multiple of pi (1.5pi, pi, 0.5*pi, 1.5π, pi/2); seed range "
+                          "0.5pi-2.5pi (default: 1pi)")
+    sim.add_argument("--t-end", type=_number("t_end"), default=c.t_end, metavar="S",
+                     help="simulated time [s], > 0 (default: %(default)s)")
+    sim.add_argument("--dt", type=_number("dt"), default=c.dt, metavar="S",
+                     help="fixed integration time step [s], > 0 and <= output interval "
+                          "(default: %(default)s)")
+    sim.add_argument("--output-interval", type=_number("output_interval"), default=c.output_interval,
+                     metavar="S",
+                     help="sampling interval of the outputs [s], a whole number of steps, <= t_end "
+                          "(default: %(default)s)")
+    sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
+                     help="override a physical parameter (repeatable), e.g. --set friction=0.2 "
+                          "--set lock_angle=0.5pi,pi; NAME is a field listed by `jaxarray params`, "
+                          "VALUE in its SI unit")
+    sim.add_argument("--json", action="store_true",
+                     help="print one JSON object (indices, status, design, config, params) instead "
+                          "of the text summary; NaN is written as null")
+    sim.add_argument("--save", metavar="RUN.npz",
+                     help="also save the time series and metadata to this .npz file")
+    sim.add_argument("--plot", metavar="FIG.png",
+                     help="also plot the run to this file (format from the extension: png, pdf, svg...)")
+    sim.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+
+    prm = sub.add_parser(
+        "params", help="list the default physical parameters",
+        description="List every default parameter (MODEL.md §2) with its value and SI unit.",
+    )
+    prm.add_argument("--json", action="store_true", help="print one JSON object: name -> value")
+    return parser
+
+
+def _fmt(value: float | None, unit: str, spec: str = ".6g") -> str:
+    return "—" if value is None else f"{value:{spec}} {unit}".rstrip()
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    values = Params().as_dict()
+    if args.json:
+        print(json.dumps(jsonable(values), allow_nan=False))
+        return 0
+    width = max(len(n) for n in values)
+    print(f"{'name':<{width}}  {'value':<22}  {'unit':<10}  description")
+    for name, value in values.items():
+        unit, desc = PARAM_UNITS.get(name, ("?", ""))
+        text = ", ".join(f"{v:.6g}" for v in value) if isinstance(value, list) else f"{value:.6g}"
+        print(f"{name:<{width}}  {text:<22}  {unit:<10}  {desc}")
+    return 0
+
+
+def _progress(enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=4, desc="validated", file=sys.stderr, disable=not enabled, leave=False,
+                bar_format="jaxarray: {desc} ({n_fmt}/{total_fmt}) [{elapsed}]")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    # Everything is validated before the first compile.
+    try:
+        config = Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
+                        output_interval=args.output_interval)
+        params, overrides = parse_set(args.overrides)
+        design = Design(stiffness=args.stiffness, residual_preload=args.residual_preload)
+        validate_params(params, n_hinges=config.n_panels)
+        validate_design(design)
+        if args.plot:
+            from .plots import supported_formats
+
+            ext = args.plot.rsplit(".", 1)[-1].lower() if "." in args.plot else ""
+            if ext not in supported_formats():
+                raise ValueError(f"--plot {args.plot!r}: unknown figure format {ext!r} "
+                                 f"(use one of {', '.join(sorted(supported_formats()))})")
+    except ValueError as e:  # InvalidParameterError is a ValueError
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+    bar = _progress(not args.quiet)
+    try:
+        bar.set_description_str(f"compiling + simulating {config.system}/{config.joints}, "
+                                f"{config.n_steps} steps (a new configuration compiles first)…")
+        bar.refresh()
+        start = time.perf_counter()
+        result = simulate(params, design, config)
+        failed = bool(result.failed)  # blocks until the run is done
+        wall = time.perf_counter() - start
+        bar.update(2)
+        bar.set_description_str("computing indices")
+        indices = compute_indices(result, params).as_dict()
+        bar.update(1)
+        if failed:
+            for key in ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum",
+                        "max_lock_torque"):
+                indices[key] = None
+        try:
+            if args.save:
+                bar.set_description_str(f"saving {args.save}")
+                save_run(args.save, result, indices, params, design, config)
+            if args.plot:
+                from .plots import plot_run
+
+                bar.set_description_str(f"plotting {args.plot}")
+                title = (f"{config.system} panels, {config.joints} joints, K = {args.stiffness:g} N·m/rad, "
+                         f"θ_r = {args.residual_preload / math.pi:.3g}π rad")
+                plot_run(result, args.plot, lock_angle=tuple(params.as_dict()["lock_angle"]), title=title)
+        except OSError as e:
+            bar.close()
+            print(f"error: cannot write {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+            return 2
+        bar.update(1)
+    finally:
+        bar.close()
+
+    failure_time = float(result.failure_time) if failed else None
+    hinge_latch = jsonable(result.latch_time)
+    meta = run_meta(params, design, config, indices)
+    if args.json:
+        out = dict(indices)
+        out.update(failed=failed, failure_time=failure_time, hinge_latch_times=hinge_latch,
+                   design=meta["design"], config=meta["config"], params=meta["params"],
+                   params_overrides=jsonable(overrides), version=__version__, wall_time_s=wall,
+                   samples=int(result.t.shape[0]), saved=args.save, plot=args.plot)
+        print(json.dumps(jsonable(out), allow_nan=False))
+    else:
+        _print_summary(indices, config, design, overrides, failed, failure_time, hinge_latch, wall,
+                       args)
+    return 3 if failed else 0
+
+
+def _print_summary(indices, config, design, overrides, failed, failure_time, hinge_latch, wall, args):
+    k, tr = float(design.stiffness), float(design.residual_preload)
+    print(f"jaxarray simulate: {config.system} panels, {config.joints} joints")
+    print(f"  design: stiffness K = {k:g} N·m/rad, residual preload θ_r = {tr:.6g} rad "
+          f"({tr / math.pi:.4g}π)")
+    print(f"  run:    t_end = {config.t_end:g} s, dt = {config.dt:g} s, output interval = "
+          f"{config.output_interval:g} s; wall time {wall:.2f} s (incl. any compile)")
+    if overrides:
+        print("  parameter overrides: " + ", ".join(f"{n} = {v}" for n, v in overrides.items()))
+    if failed:
+        print(f"FAILED: the simulation diverged at t = {failure_time:.6g} s "
+              "(no indices; try a smaller --dt)")
+        return
+    rows = (
+        ("latch time T_l", _fmt(indices["latch_time"], "s")),
+        ("stabilization time T_s", _fmt(indices["stabilization_time"], "s")),
+        ("max contact force F_max", _fmt(indices["max_contact_force"], "N")),
+        ("impulse sum", _fmt(indices["impulse_sum"], "N·s")),
+        ("max lock torque", _fmt(indices["max_lock_torque"], "N·m")),
+    )
+    for label, text in rows:
+        print(f"  {label:<25} {text}")
+    latch = ", ".join(f"hinge {i + 1}: " + ("not engaged" if v is None else f"{v:.6g} s")
+                      for i, v in enumerate(hinge_latch))
+    print(f"  {'latch engaged at':<25} {latch}")
+    status = indices["status_text"]
+    print("status: " + ("ok" if not status else "; ".join(status)) + f" (code {indices['status']})")
+    if args.save:
+        print(f"saved run to {args.save}")
+    if args.plot:
+        print(f"saved figure to {args.plot}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``jaxarray`` console script; returns the exit code."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    except _Exit as e:
+        return e.code
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        if args.command == "params":
+            return _cmd_params(args)
+        return _cmd_simulate(args)
+    except BrokenPipeError:  # e.g. `jaxarray params | head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

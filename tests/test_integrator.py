@@ -1,0 +1,94 @@
+"""Generalized-alpha: convergence order against diffrax, energy conservation, failure flags."""
+
+import math
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxarray as ja
+from jaxarray.integrators import GeneralizedAlpha
+from jaxarray.simulate import _problem, _simulate
+from jaxarray.system import ArraySystem
+
+DESIGN = ja.Design(0.3, 1.5 * math.pi)
+
+
+def _reference_theta(config: ja.Config, params: ja.Params, t_end: float) -> np.ndarray:
+    """The same equations as an index-1 ODE, M a + G^T lam = Q, G a = -(G v)_q v, by Dopri8."""
+    system = ArraySystem(config)
+    mech = system.initial_mechanism_state(params)
+    problem = _problem(system, params, DESIGN, mech)
+    n = system.n_coords
+
+    def rhs(t, y, args):
+        q, v = y[:n], y[n:]
+        g = jax.jacrev(problem.constraints)(q)
+        m = g.shape[0]
+        gamma = jax.jvp(lambda x: jax.jvp(problem.constraints, (x,), (v,))[1], (q,), (v,))[1]
+        kkt = jnp.block([[problem.mass, g.T], [g, jnp.zeros((m, m))]])
+        force = GeneralizedAlpha.force(problem, q, v)
+        a = jnp.linalg.solve(kkt, jnp.concatenate([force, -gamma]))[:n]
+        return jnp.concatenate([v, a])
+
+    q0 = system.initial_coords(params)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(rhs), diffrax.Dopri8(), 0.0, t_end, 1e-4, jnp.concatenate([q0, 0 * q0]),
+        stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14), max_steps=100_000,
+    )
+    return np.asarray(system.hinge_angles(sol.ys[-1, :n], params))
+
+
+def test_second_order_convergence_against_diffrax():
+    """Rigid panels, ideal joints (smooth, constrained): error(h) ~ h^2 against Dopri8."""
+    params = ja.Params()
+    t_end = 0.2
+    base = ja.Config(system="rigid", joints="ideal", t_end=t_end, output_interval=0.02)
+    ref = _reference_theta(base, params, t_end)
+    errors = []
+    for dt in (4e-3, 2e-3, 1e-3):
+        r = ja.simulate(params, DESIGN, base.replace(dt=dt))
+        assert not bool(r.failed)
+        errors.append(np.max(np.abs(np.asarray(r.theta[-1]) - ref)))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert errors[-1] < 1e-5 * np.max(np.abs(ref))
+    assert np.all((orders > 1.8) & (orders < 2.3)), (errors, orders)
+
+
+def test_energy_conserved_without_dissipation():
+    """rho_inf = 1, no damping, friction, control or restitution loss: total energy drifts <= 1e-3
+    over a full deployment (both latches engage, with impacts at the clearance joints)."""
+    params = ja.Params().replace(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0,
+                                 friction=0.0, attitude_kp=0.0, attitude_kd=0.0)
+    config = ja.Config(system="rigid", t_end=1.5, dt=1e-5, rho_inf=1.0)
+    r = ja.simulate(params, ja.Design(0.5, 2.5 * math.pi), config)
+    assert not bool(r.failed)
+    assert np.all(np.isfinite(np.asarray(r.latch_time)))
+    energy = np.asarray(r.energy)
+    drift = np.max(np.abs(energy - energy[0])) / energy[0]
+    assert drift <= 1e-3, drift
+    # The same run with the default dissipation must lose energy (the check can fail).
+    lossy = ja.simulate(ja.Params(), ja.Design(0.5, 2.5 * math.pi), config.replace(rho_inf=0.8))
+    assert float(lossy.energy[-1]) < 0.9 * energy[0]
+
+
+def test_newton_failure_is_flagged_not_numbers():
+    """A Newton tolerance that cannot be met marks the run failed at the first step."""
+    config = ja.Config(system="rigid", t_end=0.01, dt=1e-4, newton_tol=1e-300, output_interval=1e-3)
+    r = ja.simulate(ja.Params(), DESIGN, config)
+    assert bool(r.failed)
+    assert float(r.failure_time) == pytest.approx(1e-4)
+    ind = ja.compute_indices(r, ja.Params())
+    assert int(ind.status) & 1
+    assert all(np.isnan(float(getattr(ind, k))) for k in ("max_contact_force", "impulse_sum"))
+
+
+def test_one_trace_per_configuration():
+    """Different parameter and design values reuse the compiled program."""
+    config = ja.Config(system="rigid", t_end=0.002, dt=1e-4, output_interval=1e-3)
+    counted = jax.jit(eqx.debug.assert_max_traces(_simulate.__wrapped__, max_traces=1), static_argnums=2)
+    for k, c in ((0.1, 5e-5), (0.4, 2e-5)):
+        counted(ja.Params().replace(bearing_radius=0.01 + c), ja.Design(k, 2.0), config)
