@@ -65,6 +65,7 @@ PARAM_UNITS: dict[str, tuple[str, str]] = {
     "friction_width": ("m/s", "friction ramp / sign smoothing width"),
     "latch_width": ("rad", "latch stop/hook corner width"),
     "impact_velocity_floor": ("m/s", "floor of the remembered impact speed"),
+    "hysteresis_width": ("-", "smoothing width of the non-negative LN damping factor"),
 }
 
 _UNSIGNED = r"(?:\d+(?:\.\d*)?|\.\d+)(?:e[+-]?\d+)?"

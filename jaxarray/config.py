@@ -25,9 +25,11 @@ class Config:
     the outputs [s] (rounded to a whole number of steps); the iteration matrix is refreshed
     once per output interval.
     rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping).
-    newton_iterations: fixed number of (modified) Newton iterations per step.
-    newton_tol: largest accepted last Newton correction of the coordinates [m]; a step above it,
-    or a non-finite state, marks the run as failed.
+    newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
+    most a step may take while its last correction stays above newton_tol.
+    newton_tol: largest accepted last Newton correction of a coordinate (m for positions, - for
+    slopes); a step above it, or a non-finite state, marks the run as failed. Friction stick-slip
+    transitions can hold Newton in a 2-cycle of ~5e-7 in a slope coordinate, below the default.
     gauss_points: Gauss-Legendre points per ANCF element for the elastic forces.
     """
 
@@ -39,7 +41,8 @@ class Config:
     dt: float = 2.0e-5
     output_interval: float = 1.0e-3
     rho_inf: float = 0.8
-    newton_iterations: int = 4
+    newton_iterations: int = 3
+    newton_max_iterations: int = 8
     newton_tol: float = 1.0e-6
     gauss_points: int = 5
 
@@ -53,10 +56,15 @@ class Config:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidParameterError(f"{name} = {v!r} must be a finite number > 0")
         for name, lo in (("n_panels", 1), ("n_elements", 1), ("newton_iterations", 1),
-                         ("gauss_points", 2)):
+                         ("newton_max_iterations", 1), ("gauss_points", 2)):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= lo):
                 raise InvalidParameterError(f"{name} = {v!r} must be an integer >= {lo}")
+        if self.newton_max_iterations < self.newton_iterations:
+            raise InvalidParameterError(
+                f"newton_max_iterations = {self.newton_max_iterations!r} must be >= "
+                f"newton_iterations = {self.newton_iterations!r}"
+            )
         if not (0.0 <= self.rho_inf <= 1.0):
             raise InvalidParameterError(f"rho_inf = {self.rho_inf!r} must be in [0, 1]")
         if self.dt > self.output_interval:

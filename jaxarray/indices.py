@@ -14,6 +14,7 @@ run gives NaN everywhere.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
@@ -67,6 +68,7 @@ def _interp_columns(t, x, tq):
     return jnp.stack([jnp.interp(tq, t, x[:, k]) for k in range(x.shape[1])], -1)
 
 
+@jax.jit
 def compute_indices(result: Result, params: Params) -> Indices:
     """Indices of one run (vmap for a batch)."""
     nan = jnp.nan

@@ -50,7 +50,8 @@ class Params(eqx.Module):
         normal direction [m]; friction_width: width of the friction ramp corners and of the
         sign function [m/s]; latch_width: width of the latch stop/hook corners [rad];
         impact_velocity_floor: lower bound on the remembered approach speed in the
-        Lankarani-Nikravesh damping term [m/s].
+        Lankarani-Nikravesh damping term [m/s]; hysteresis_width: width of the smooth max that
+        keeps the Lankarani-Nikravesh damping factor non-negative [-].
     """
 
     hub_side: Float[ArrayLike, ""] = 1.0
@@ -88,6 +89,7 @@ class Params(eqx.Module):
     friction_width: Float[ArrayLike, ""] = 1.0e-5
     latch_width: Float[ArrayLike, ""] = 1.0e-5
     impact_velocity_floor: Float[ArrayLike, ""] = 1.0e-4
+    hysteresis_width: Float[ArrayLike, ""] = 1.0e-3
 
     def replace(self, **changes) -> "Params":
         """A copy with the named fields changed (validated later, before compiling)."""
@@ -132,7 +134,7 @@ _POSITIVE = (
     "hub_side", "hub_mass", "hub_inertia", "panel_length", "panel_width", "panel_thickness",
     "panel_density", "panel_modulus", "journal_radius", "bearing_radius", "journal_modulus",
     "bearing_modulus", "friction_v1", "settle_tolerance", "impulse_window", "contact_width",
-    "normal_epsilon", "friction_width", "latch_width", "impact_velocity_floor",
+    "normal_epsilon", "friction_width", "latch_width", "impact_velocity_floor", "hysteresis_width",
 )
 _NONNEGATIVE = (
     "panel_damping", "friction", "friction_v0", "ccl_stiffness", "ccl_damping",

@@ -92,6 +92,7 @@ def _problem(system: ArraySystem, params: Params, design: Design, mech: Mechanis
         constraints=lambda q: system.constraints(q, params),
         interface=lambda q: system.interface(q, params),
         interface_force=lambda s, sd: system.mechanism_forces(s, sd, mech, params, design).f,
+        interface_jacobians=lambda s, sd: system.mechanism_jacobians(s, sd, mech, params, design),
         internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
     )
 
@@ -107,7 +108,8 @@ def _joint_forces(system: ArraySystem, out, lam) -> Array:
 @functools.partial(jax.jit, static_argnums=2)
 def _simulate(params: Params, design: Design, config: Config) -> Result:
     system = ArraySystem(config)
-    integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations)
+    integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations,
+                             max_iterations=config.newton_max_iterations, tol=config.newton_tol)
     h, nsub = config.dt, config.steps_per_output
     dtype = jnp.result_type(float)
 

@@ -213,29 +213,44 @@ class ArraySystem(eqx.Module):
         joints = s[: 4 * nc].reshape(nc, 4)
         return joints, s[4 * nc: 4 * nc + h], s[-1]
 
+    def _joint_force(self, x, x_dot, approach_speed, params: Params):
+        """One clearance joint in its interface coordinates x = (e, alpha_J, alpha_B):
+        (generalized force (F_x, F_y, M_J, M_B), normal force)."""
+        c = clearance_force(x[:2], x_dot[:2], x_dot[2], x_dot[3], approach_speed, params)
+        return jnp.concatenate([c.force, jnp.stack([c.moment_journal, c.moment_bearing])]), c.normal
+
+    def _hinge_torques(self, theta, theta_dot, state: MechanismState, params: Params, design: Design):
+        """(total torque on each hinge angle, latch torque, cable-loop torque) [N m]."""
+        lock = latch_torque(theta, theta_dot, state.engaged, params)
+        tau_ccl, loop = ccl_torques(theta, theta_dot, params)
+        return spring_torque(theta, design, params) + lock + tau_ccl, lock, loop
+
     def mechanism_forces(self, s, s_dot, state: MechanismState, params: Params,
                          design: Design) -> MechanismOutput:
         """Generalized forces conjugate to s (N on e, N m on angles) and recorded quantities."""
         joints, theta, phi = self._split(s)
         joints_dot, theta_dot, phi_dot = self._split(s_dot)
-        parts = []
-        normals = []
-        for k in range(self.n_clearance):
-            c = clearance_force(joints[k, :2], joints_dot[k, :2], joints_dot[k, 2], joints_dot[k, 3],
-                                state.approach_speed[k], params)
-            parts.append(jnp.concatenate([c.force, jnp.stack([c.moment_journal, c.moment_bearing])]))
-            normals.append(c.normal)
-        lock = latch_torque(theta, theta_dot, state.engaged, params)
-        tau_ccl, loop = ccl_torques(theta, theta_dot, params)
-        tau = spring_torque(theta, design, params) + lock + tau_ccl
-        parts.append(tau)
-        parts.append(attitude_torque(phi, phi_dot, params)[None])
-        return MechanismOutput(
-            f=jnp.concatenate(parts),
-            contact_normal=jnp.stack(normals) if normals else jnp.zeros((0,)),
-            lock_torque=lock,
-            ccl_torque=loop,
-        )
+        fj, normals = jax.vmap(self._joint_force, (0, 0, 0, None))(
+            joints, joints_dot, state.approach_speed, params)
+        tau, lock, loop = self._hinge_torques(theta, theta_dot, state, params, design)
+        f = jnp.concatenate([fj.reshape(-1), tau, attitude_torque(phi, phi_dot, params)[None]])
+        return MechanismOutput(f=f, contact_normal=normals, lock_torque=lock, ccl_torque=loop)
+
+    def mechanism_jacobians(self, s, s_dot, state: MechanismState, params: Params, design: Design):
+        """(f, df/ds, df/ds_dot): each block depends only on its own interface coordinates, so the
+        Jacobians are block-diagonal and formed block by block (4 x 4 per joint, h x h, 1 x 1)."""
+        joints, theta, phi = self._split(s)
+        joints_dot, theta_dot, phi_dot = self._split(s_dot)
+        jf = lambda x, xd, c: (self._joint_force(x, xd, c, params)[0],) * 2  # noqa: E731
+        (jx, jxd), fj = jax.vmap(jax.jacfwd(jf, argnums=(0, 1), has_aux=True))(
+            joints, joints_dot, state.approach_speed)
+        hf = lambda th, thd: (self._hinge_torques(th, thd, state, params, design)[0],) * 2  # noqa: E731
+        (ht, htd), tau = jax.jacfwd(hf, argnums=(0, 1), has_aux=True)(theta, theta_dot)
+        f = jnp.concatenate([fj.reshape(-1), tau, attitude_torque(phi, phi_dot, params)[None]])
+        kp = -jnp.asarray(params.attitude_kp).reshape(1, 1)
+        kd = -jnp.asarray(params.attitude_kd).reshape(1, 1)
+        block = jax.scipy.linalg.block_diag
+        return f, block(*jx, ht, kp), block(*jxd, htd, kd)
 
     def internal_force(self, q, v, params: Params) -> Float[Array, " n"]:
         parts = [jnp.zeros(4)]

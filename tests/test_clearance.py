@@ -66,7 +66,8 @@ def test_contact_stiffness(params):
 
 
 def _widths(scale):
-    return dict(contact_width=scale * C, normal_epsilon=scale * C, friction_width=scale * V0)
+    return dict(contact_width=scale * C, normal_epsilon=scale * C, friction_width=scale * V0,
+                hysteresis_width=scale * 1e-2)
 
 
 SCALES = (1e-1, 1e-2, 1e-3, 1e-4, 1e-6, 1e-8)
@@ -96,9 +97,9 @@ def test_normal_force_sharp_limit(params, normal_fn):
     errors = np.array(errors)
     assert errors[0] > 1e-2  # the widest smoothing is visibly different (test not vacuous)
     assert np.all(np.diff(errors) <= 1e-12), errors
-    # Floor: the damping factor's smooth max has a fixed width 1e-3 (not a Params width), which
-    # biases F_N by (1e-3)^2 / (4 x) ~ 2.5e-7 relative, x = 1 + 3 (1 - c_e^2) / 4 * dd / approach.
-    assert errors[-1] < 1e-6, errors
+    # All four widths shrink together; the damping factor's smooth max biases F_N by w^2 / (4 x),
+    # x = 1 + 3 (1 - c_e^2) / 4 * dd / approach, so the error keeps falling with the widths.
+    assert errors[-1] < 1e-12, errors
 
 
 def test_friction_factor_sharp_limit(params):
@@ -164,7 +165,7 @@ def test_clearance_force_sharp_limit(params):
     errors = np.array(errors)
     assert errors[0] > 1e-2
     assert np.all(np.diff(errors) <= 1e-12), errors
-    assert errors[-1] < 1e-6, errors  # same 2.5e-7 floor as the normal force
+    assert errors[-1] < 1e-9, errors  # all widths shrink together (no fixed floor)
 
 
 @pytest.fixture(scope="module")
@@ -226,7 +227,7 @@ def test_contact_potential_gradient(params):
         g = np.asarray(grad(jnp.asarray(e), params))
         delta = np.linalg.norm(e) - C
         f_el = float(normal_force(delta, 0.0, 0.05, params))
-        # Relative 1e-6: normal_force carries the (1e-3)^2 / 4 = 2.5e-7 bias of its damping factor's
+        # Relative 1e-6: normal_force carries the hysteresis_width^2 / 4 = 2.5e-7 bias of its damping factor
         # smooth max even at delta_dot = 0. Absolute 1e-12 N: out of contact both are ~1e-55 N and
         # differ through normal_force's 1e-30 m guard on delta_+.
         assert np.linalg.norm(g - f_el * n) <= 1e-6 * abs(f_el) + 1e-12, (depth, g, f_el)

@@ -113,10 +113,22 @@ class ANCFPanel(AbstractPanel):
         _, vjp = jax.vjp(strains, e)
         return -vjp(sig)[0]
 
+    @staticmethod
+    def _elements(x):
+        """Element coordinates ``(n_elements, 8)`` by slicing the node array (no gather)."""
+        nodes = x.reshape(-1, 4)
+        return jnp.concatenate([nodes[:-1], nodes[1:]], axis=1)
+
+    @staticmethod
+    def _assemble(fe):
+        """Sum element vectors ``(n_elements, 8)`` into nodes by padding (no scatter)."""
+        zero = jnp.zeros((1, 4), fe.dtype)
+        nodes = jnp.concatenate([fe[:, :4], zero]) + jnp.concatenate([zero, fe[:, 4:]])
+        return nodes.reshape(-1)
+
     def internal_force(self, q, v, params: Params):
-        idx = self._element_index
-        fe = jax.vmap(self._element_force, (0, 0, None))(q[idx], v[idx], params)
-        return jnp.zeros(self.n_coords).at[idx].add(fe)
+        fe = jax.vmap(self._element_force, (0, 0, None))(self._elements(q), self._elements(v), params)
+        return self._assemble(fe)
 
     def internal_jacobians(self, q, v, params: Params):
         idx = self._element_index
@@ -129,7 +141,7 @@ class ANCFPanel(AbstractPanel):
     def elastic_energy(self, q, params: Params):
         _, ea, ei, l = self._section(params)
         _, w = _gauss01(self.n_gauss)
-        eps, kap = jax.vmap(lambda e: element_strains(e, l, self.n_gauss))(q[self._element_index])
+        eps, kap = jax.vmap(lambda e: element_strains(e, l, self.n_gauss))(self._elements(q))
         return 0.5 * l * jnp.sum(jnp.asarray(w) * (ea * eps**2 + ei * kap**2))
 
     def constraints(self, q, params: Params):

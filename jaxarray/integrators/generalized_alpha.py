@@ -51,7 +51,7 @@ class StepProblem(eqx.Module):
 
     The generalized force is ``Q = internal_force(q, v) + ds/dq^T interface_force(s, s_dot)``
     with ``s = interface(q)``. constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the
-    internal force; mass: M.
+    internal force; interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); mass: M.
     """
 
     mass: Float[Array, "n n"]
@@ -59,15 +59,24 @@ class StepProblem(eqx.Module):
     constraints: Callable
     interface: Callable
     interface_force: Callable
+    interface_jacobians: Callable
     internal_jacobians: Callable
 
 
 class GeneralizedAlpha(eqx.Module):
-    """Fixed-step generalized-alpha with a fixed number of modified Newton iterations."""
+    """Fixed-step generalized-alpha with modified Newton iterations.
+
+    Every step takes ``iterations`` Newton iterations, then continues (up to ``max_iterations`` in
+    all) only while the last correction exceeds ``tol``. Under ``vmap`` the extra iterations run
+    for the whole batch while any member needs them, so the fixed count is chosen to be enough
+    for almost every step.
+    """
 
     h: float = eqx.field(static=True)
     rho_inf: float = eqx.field(static=True, default=0.8)
     iterations: int = eqx.field(static=True, default=3)
+    max_iterations: int = eqx.field(static=True, default=8)
+    tol: float = eqx.field(static=True, default=1e-6)
 
     @property
     def coefficients(self) -> tuple[float, float, float, float]:
@@ -135,13 +144,12 @@ class GeneralizedAlpha(eqx.Module):
             return q_pred + h * h * beta * abar, v_pred + h * gamma * abar
 
         def newton(carry, _):
-            a, lam, _ = carry
+            a, lam, dq_prev = carry
             q, v = kinematics(a)
             # Mechanism block at the current iterate: H = -(f_s + gamma' f_sdot) / beta'.
             s, s_dot = jax.jvp(problem.interface, (q,), (v,))
             _, s_vjp = jax.vjp(problem.interface, q)
-            f_and_f = lambda x, xd: (problem.interface_force(x, xd),) * 2  # noqa: E731
-            (fs, fsd), f = jax.jacfwd(f_and_f, argnums=(0, 1), has_aux=True)(s, s_dot)
+            f, fs, fsd = problem.interface_jacobians(s, s_dot)
             hmat = -(gp * fsd + fs) / bp
             r = hmat.shape[0]
             # P = H (I + W H)^{-1}, so that J^{-1} b = x0 - Y P G x0 with x0 = J_s^{-1} b (Woodbury).
@@ -152,10 +160,21 @@ class GeneralizedAlpha(eqx.Module):
             rhs = -jnp.concatenate([res, bp * phi])
             x0 = matrix.inverse @ rhs
             x = x0 - matrix.y @ (p @ (matrix.g @ x0[:n]))
-            return (a + x[:n], lam + x[n:], jnp.max(jnp.abs(x[:n])) / bp), None
+            dq = jnp.max(jnp.abs(x[:n])) / bp
+            # A correction that did not shrink marks a 2-cycle across a friction stick-slip corner:
+            # take half of it (Newton is otherwise undamped).
+            x = jnp.where(dq > 0.9 * dq_prev, 0.5, 1.0) * x
+            return (a + x[:n], lam + x[n:], dq), None
 
-        (a, lam, dq), _ = jax.lax.scan(newton, (state.a, state.lam, jnp.zeros(())), None,
-                                       length=self.iterations)
+        carry, _ = jax.lax.scan(newton, (state.a, state.lam, jnp.asarray(jnp.inf)), None, length=self.iterations)
+        extra = self.max_iterations - self.iterations
+        if extra > 0:
+            def more(c):
+                k, inner = c
+                return k + 1, newton(inner, None)[0]
+
+            _, carry = jax.lax.while_loop(lambda c: (c[0] < extra) & (c[1][2] > self.tol), more, (0, carry))
+        a, lam, dq = carry
         abar = abar_base + c_ab * a
         q, v = kinematics(a)
         return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam), dq

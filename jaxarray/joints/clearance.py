@@ -12,7 +12,7 @@ kept as a per-joint state. Friction (Coulomb with Ambrosio's dynamic correction)
 Smoothing (all widths in :class:`~jaxarray.Params`): ``|e|`` is ``sqrt(e.e + eps^2)``; the onset
 uses ``delta_+ = w softplus(delta / w)`` and the elastic force is the derivative of the
 potential ``(2/5) K delta_+^2.5``, i.e. ``K delta_+^1.5 sigmoid(delta / w)``; the damping factor
-is kept non-negative by a smooth max; the friction ramp's corners and the sign function are
+is kept non-negative by a smooth max of width ``hysteresis_width``; the friction ramp's corners and the sign function are
 smoothed at ``friction_width``. Each tends to the sharp law as its width shrinks.
 """
 
@@ -53,7 +53,7 @@ def normal_force(delta, delta_dot, approach_speed, params: Params):
     dp = ramp(delta, w) + _TINY
     elastic = params.contact_stiffness * dp**1.5 * step(delta, w)
     hysteresis = 0.75 * (1.0 - params.restitution**2)
-    factor = smooth_positive(1.0 + hysteresis * delta_dot / approach_speed, 1e-3)
+    factor = smooth_positive(1.0 + hysteresis * delta_dot / approach_speed, params.hysteresis_width)
     return elastic * factor
 
 
