@@ -35,7 +35,8 @@ class Result(eqx.Module):
     lock_torque (n, h) [N m] and lock_torque_peak (max |.| over the interval); ccl_torque:
     cable-loop torque (n, h - 1) [N m]; energy: total mechanical energy [J].
     latch_time: time each latch engaged [s] (NaN if never); failed: the run diverged;
-    failure_time [s] (NaN if not failed); newton_correction: largest final Newton correction [m].
+    failure_time [s] (NaN if not failed); newton_correction: largest final Newton correction [m];
+    newton_iterations: mean Newton iterations per step.
     """
 
     t: Float[Array, " n"]
@@ -53,6 +54,7 @@ class Result(eqx.Module):
     failed: Bool[Array, ""]
     failure_time: Float[Array, ""]
     newton_correction: Float[Array, ""]
+    newton_iterations: Float[Array, ""]
 
 
 class _Carry(eqx.Module):
@@ -61,6 +63,7 @@ class _Carry(eqx.Module):
     failed: Bool[Array, ""]
     failure_time: Float[Array, ""]
     newton: Float[Array, ""]
+    iterations: Float[Array, ""]
     force: Float[Array, " j"]
     peak_force: Float[Array, " j"]
     impulse: Float[Array, " j"]
@@ -121,13 +124,13 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
     f0 = _joint_forces(system, out0, alpha0.lam)
     zeros_j = jnp.zeros_like(f0)
     carry0 = _Carry(alpha=alpha0, mech=mech0, failed=jnp.array(False), failure_time=jnp.array(jnp.nan, dtype),
-                    newton=jnp.zeros((), dtype), force=f0, peak_force=f0, impulse=zeros_j,
+                    newton=jnp.zeros((), dtype), iterations=jnp.zeros((), dtype), force=f0, peak_force=f0, impulse=zeros_j,
                     lock=out0.lock_torque, peak_lock=jnp.abs(out0.lock_torque), ccl=out0.ccl_torque)
 
     def one_step(matrix, carry: _Carry, step_index):
         t_new = (step_index + 1) * h
         problem = _problem(system, params, design, carry.mech)
-        alpha, dq = integ.step(problem, carry.alpha, matrix)
+        alpha, dq, taken = integ.step(problem, carry.alpha, matrix)
         mech = system.update_mechanism_state(carry.mech, alpha.q, alpha.v, t_new, params)
         out = system.mechanism_output(alpha.q, alpha.v, mech, params, design)
         force = _joint_forces(system, out, alpha.lam)
@@ -140,6 +143,7 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
             failed=carry.failed | ~ok,
             failure_time=jnp.where(carry.failed | ok, carry.failure_time, t_new),
             newton=jnp.where(ok, jnp.maximum(carry.newton, dq), carry.newton),
+            iterations=carry.iterations + taken,
             force=jnp.where(ok, force, carry.force),
             peak_force=jnp.where(ok, jnp.maximum(carry.peak_force, force), carry.peak_force),
             impulse=carry.impulse + jnp.where(ok, 0.5 * h * (force + carry.force), 0.0),
@@ -174,5 +178,6 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
         failed=final.failed,
         failure_time=final.failure_time,
         newton_correction=final.newton,
+        newton_iterations=final.iterations / config.n_steps,
         **series,
     )

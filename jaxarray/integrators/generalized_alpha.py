@@ -13,8 +13,9 @@ Newton (modified): the iteration matrix is
 It is split into a slowly varying part J_s (mass, the bodies' internal stiffness and damping,
 constraint gradients), inverted once per refresh, and the mechanism part ``G^T H G`` (contact,
 friction, springs, latches, controller) in the r interface coordinates s = g(q), re-evaluated
-at every iteration (contact onsets inside a step need it) and applied by the Woodbury identity with an r x r solve (r = 11 for the seed).
-So a step costs a few matrix-vector products and force evaluations, no factorization.
+at every iteration (contact onsets inside a step need it) and applied by the Woodbury identity
+with an r x r solve (r = 11 for the seed). So a step costs a few matrix-vector products, force
+evaluations and one small solve per iteration, and no n x n factorization.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ class GeneralizedAlpha(eqx.Module):
         return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g)
 
     def step(self, problem: StepProblem, state: AlphaState, matrix: IterationMatrix):
-        """One step. Returns (new state, max |last Newton correction of q|)."""
+        """One step. Returns (new state, max |last Newton correction of q|, Newton iterations taken)."""
         am, af, gamma, beta = self.coefficients
         h, bp, gp = self.h, self.beta_prime, self.gamma_prime
         n = state.q.shape[0]
@@ -168,13 +169,15 @@ class GeneralizedAlpha(eqx.Module):
 
         carry, _ = jax.lax.scan(newton, (state.a, state.lam, jnp.asarray(jnp.inf)), None, length=self.iterations)
         extra = self.max_iterations - self.iterations
+        taken = jnp.asarray(self.iterations)
         if extra > 0:
             def more(c):
                 k, inner = c
                 return k + 1, newton(inner, None)[0]
 
-            _, carry = jax.lax.while_loop(lambda c: (c[0] < extra) & (c[1][2] > self.tol), more, (0, carry))
+            k, carry = jax.lax.while_loop(lambda c: (c[0] < extra) & (c[1][2] > self.tol), more, (0, carry))
+            taken = taken + k
         a, lam, dq = carry
         abar = abar_base + c_ab * a
         q, v = kinematics(a)
-        return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam), dq
+        return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam), dq, taken

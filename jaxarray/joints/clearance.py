@@ -12,8 +12,8 @@ kept as a per-joint state. Friction (Coulomb with Ambrosio's dynamic correction)
 Smoothing (all widths in :class:`~jaxarray.Params`): ``|e|`` is ``sqrt(e.e + eps^2)``; the onset
 uses ``delta_+ = w softplus(delta / w)`` and the elastic force is the derivative of the
 potential ``(2/5) K delta_+^2.5``, i.e. ``K delta_+^1.5 sigmoid(delta / w)``; the damping factor
-is kept non-negative by a smooth max of width ``hysteresis_width``; the friction ramp's corners and the sign function are
-smoothed at ``friction_width``. Each tends to the sharp law as its width shrinks.
+is kept non-negative by a smooth max of width ``hysteresis_width``; the friction ramp's corners
+and the sign function are smoothed at ``friction_width``. Each tends to the sharp law as its width shrinks.
 """
 
 from __future__ import annotations
