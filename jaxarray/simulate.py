@@ -96,6 +96,7 @@ def _problem(system: ArraySystem, params: Params, design: Design, mech: Mechanis
         interface=lambda q: system.interface(q, params),
         interface_force=lambda s, sd: system.mechanism_forces(s, sd, mech, params, design).f,
         interface_jacobians=lambda s, sd: system.mechanism_jacobians(s, sd, mech, params, design),
+        fast=4 * system.n_clearance,
         internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
     )
 
@@ -162,8 +163,12 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
         )
 
     def one_output(carry: _Carry, k):
-        problem = _problem(system, params, design, carry.mech)
-        matrix = integ.iteration_matrix(problem, carry.alpha)
+        # The iteration matrix holds the latch terms from the refresh on; a latch that will engage
+        # within this output interval (at the current hinge speed) is counted as engaged already.
+        theta, theta_dot = jax.jvp(lambda x: system.hinge_angles(x, params), (carry.alpha.q,), (carry.alpha.v,))
+        reach = theta + jnp.maximum(theta_dot, 0.0) * (nsub * h) >= jnp.asarray(params.lock_angle)
+        mech_j = eqx.tree_at(lambda m: m.engaged, carry.mech, carry.mech.engaged | reach)
+        matrix = integ.iteration_matrix(_problem(system, params, design, mech_j), carry.alpha)
         carry = eqx.tree_at(lambda c: (c.peak_force, c.peak_lock), carry, (carry.force, jnp.abs(carry.lock)))
         carry, _ = jax.lax.scan(lambda c, i: (one_step(matrix, c, i), None), carry,
                                 k * nsub + jnp.arange(nsub))

@@ -92,3 +92,20 @@ def test_one_trace_per_configuration():
     counted = jax.jit(eqx.debug.assert_max_traces(_simulate.__wrapped__, max_traces=1), static_argnums=2)
     for k, c in ((0.1, 5e-5), (0.4, 2e-5)):
         counted(ja.Params().replace(bearing_radius=0.01 + c), ja.Design(k, 2.0), config)
+
+
+def test_unpivoted_solve_matches_lapack():
+    """The Woodbury system's elimination without pivoting, on I + W H with W symmetric positive
+    semi-definite and H with a positive semi-definite symmetric part plus a 10 % skew part."""
+    from jaxarray.integrators._dense import solve_unpivoted
+
+    rng = np.random.default_rng(0)
+    for n in (1, 4, 8):
+        a = rng.normal(size=(n, n))
+        w = a @ a.T
+        b = rng.normal(size=(n, n))
+        h = 1e3 * (b @ b.T) + 1e2 * (b - b.T)
+        m = np.eye(n) + w @ h
+        rhs = rng.normal(size=(n, 3))
+        x = np.asarray(solve_unpivoted(jnp.asarray(m), jnp.asarray(rhs)))
+        np.testing.assert_allclose(m @ x, rhs, atol=1e-9 * np.abs(m).max() * np.abs(x).max())

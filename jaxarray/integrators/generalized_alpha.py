@@ -11,10 +11,10 @@ Newton (modified): the iteration matrix is
 ``J = [[M + (gamma' C + K)/beta', Phi_q^T], [Phi_q, 0]]`` with beta' = (1 - alpha_m) /
 (h^2 beta (1 - alpha_f)) and gamma' = gamma / (h beta), the constraint rows scaled by beta'.
 It is split into a slowly varying part J_s (mass, the bodies' internal stiffness and damping,
-constraint gradients), inverted once per refresh, and the mechanism part ``G^T H G`` (contact,
-friction, springs, latches, controller) in the r interface coordinates s = g(q), re-evaluated
-at every iteration (contact onsets inside a step need it) and applied by the Woodbury identity
-with an r x r solve (r = 11 for the seed). So a step costs a few matrix-vector products, force
+constraint gradients, and the hinge and hub torques' stiffness and damping), inverted once per
+refresh, and the clearance joints' part ``G_f^T H G_f`` (contact and friction) in their r = 4 per
+joint interface coordinates, re-evaluated at every iteration (contact onsets inside a step need
+it) and applied by the Woodbury identity with an r x r solve (r = 8 for the seed). So a step costs a few matrix-vector products, force
 evaluations and one small solve per iteration, and no n x n factorization.
 """
 
@@ -26,6 +26,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
+
+from ._dense import solve_unpivoted
 
 
 class AlphaState(eqx.Module):
@@ -39,7 +41,8 @@ class AlphaState(eqx.Module):
 
 
 class IterationMatrix(eqx.Module):
-    """The refreshed part of the iteration matrix: J_s^{-1}, Y = J_s^{-1} U, W = U^T Y, G."""
+    """The refreshed part of the iteration matrix: J_s^{-1}, and for the fast interface
+    coordinates G_f = ds_f/dq, Y = J_s^{-1} U, W = U^T Y with U = [G_f^T; 0]."""
 
     inverse: Float[Array, "nm nm"]
     y: Float[Array, "nm r"]
@@ -51,7 +54,9 @@ class StepProblem(eqx.Module):
     """Callables of one configuration at fixed parameters (closed over by the caller).
 
     The generalized force is ``Q = internal_force(q, v) + ds/dq^T interface_force(s, s_dot)``
-    with ``s = interface(q)``. constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the
+    with ``s = interface(q)``. The first ``fast`` interface coordinates (the clearance joints) have
+    their block of the iteration matrix re-evaluated at every Newton iteration; the rest (hinge
+    and hub torques: springs, cable loop, latches, controller) are folded into the refreshed part. constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the
     internal force; interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); mass: M.
     """
 
@@ -61,6 +66,7 @@ class StepProblem(eqx.Module):
     interface: Callable
     interface_force: Callable
     interface_jacobians: Callable
+    fast: int = eqx.field(static=True)
     internal_jacobians: Callable
 
 
@@ -121,20 +127,27 @@ class GeneralizedAlpha(eqx.Module):
         bp, gp = self.beta_prime, self.gamma_prime
         k, c = problem.internal_jacobians(state.q, state.v)
         s = problem.mass + (gp * c + k) / bp
+        g = jax.jacrev(problem.interface)(state.q)
+        nf = problem.fast
+        s_, sd_ = jax.jvp(problem.interface, (state.q,), (state.v,))
+        _, fs, fsd = problem.interface_jacobians(s_, sd_)
+        h_slow = -(gp * fsd[nf:, nf:] + fs[nf:, nf:]) / bp
+        s = s + g[nf:].T @ h_slow @ g[nf:]
         gq = jax.jacrev(problem.constraints)(state.q)
         m = gq.shape[0]
         js = jnp.block([[s, gq.T], [gq, jnp.zeros((m, m))]])
         inverse = jnp.linalg.inv(js)
-        g = jax.jacrev(problem.interface)(state.q)
-        u = jnp.concatenate([g.T, jnp.zeros((m, g.shape[0]))])
+        g_fast = g[:nf]
+        u = jnp.concatenate([g_fast.T, jnp.zeros((m, nf))])
         y = inverse @ u
-        return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g)
+        return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g_fast)
 
     def step(self, problem: StepProblem, state: AlphaState, matrix: IterationMatrix):
         """One step. Returns (new state, max |last Newton correction of q|, Newton iterations taken)."""
         am, af, gamma, beta = self.coefficients
         h, bp, gp = self.h, self.beta_prime, self.gamma_prime
         n = state.q.shape[0]
+        nf = problem.fast
         q_pred = state.q + h * state.v + h * h * (0.5 - beta) * state.abar
         v_pred = state.v + h * (1 - gamma) * state.abar
         abar_base = (af * state.a - am * state.abar) / (1 - am)
@@ -151,16 +164,16 @@ class GeneralizedAlpha(eqx.Module):
             s, s_dot = jax.jvp(problem.interface, (q,), (v,))
             _, s_vjp = jax.vjp(problem.interface, q)
             f, fs, fsd = problem.interface_jacobians(s, s_dot)
-            hmat = -(gp * fsd + fs) / bp
-            r = hmat.shape[0]
-            # P = H (I + W H)^{-1}, so that J^{-1} b = x0 - Y P G x0 with x0 = J_s^{-1} b (Woodbury).
-            p = jnp.linalg.solve((jnp.eye(r) + matrix.w @ hmat).T, hmat.T).T
             force = problem.internal_force(q, v) + s_vjp(f)[0]
             phi, phi_vjp = jax.vjp(problem.constraints, q)
             res = problem.mass @ a + phi_vjp(lam)[0] - force
             rhs = -jnp.concatenate([res, bp * phi])
-            x0 = matrix.inverse @ rhs
-            x = x0 - matrix.y @ (p @ (matrix.g @ x0[:n]))
+            x = matrix.inverse @ rhs
+            if nf:
+                # Woodbury: J^{-1} b = x0 - Y P G_f x0, x0 = J_s^{-1} b, P = H (I + W H)^{-1}.
+                hmat = -(gp * fsd[:nf, :nf] + fs[:nf, :nf]) / bp
+                p = solve_unpivoted((jnp.eye(nf) + matrix.w @ hmat).T, hmat.T).T
+                x = x - matrix.y @ (p @ (matrix.g @ x[:n]))
             dq = jnp.max(jnp.abs(x[:n])) / bp
             # A correction that did not shrink marks a 2-cycle across a friction stick-slip corner:
             # take half of it (Newton is otherwise undamped).
