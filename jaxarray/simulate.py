@@ -165,7 +165,8 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
     def one_output(carry: _Carry, k):
         # The iteration matrix holds the latch terms from the refresh on; a latch that will engage
         # within this output interval (at the current hinge speed) is counted as engaged already.
-        theta, theta_dot = jax.jvp(lambda x: system.hinge_angles(x, params), (carry.alpha.q,), (carry.alpha.v,))
+        hinge = lambda x: system.hinge_angles(x, params)  # noqa: E731
+        theta, theta_dot = jax.jvp(hinge, (carry.alpha.q,), (carry.alpha.v,))
         reach = theta + jnp.maximum(theta_dot, 0.0) * (nsub * h) >= jnp.asarray(params.lock_angle)
         mech_j = eqx.tree_at(lambda m: m.engaged, carry.mech, carry.mech.engaged | reach)
         matrix = integ.iteration_matrix(_problem(system, params, design, mech_j), carry.alpha)

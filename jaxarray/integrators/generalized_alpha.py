@@ -14,8 +14,9 @@ It is split into a slowly varying part J_s (mass, the bodies' internal stiffness
 constraint gradients, and the hinge and hub torques' stiffness and damping), inverted once per
 refresh, and the clearance joints' part ``G_f^T H G_f`` (contact and friction) in their r = 4 per
 joint interface coordinates, re-evaluated at every iteration (contact onsets inside a step need
-it) and applied by the Woodbury identity with an r x r solve (r = 8 for the seed). So a step costs a few matrix-vector products, force
-evaluations and one small solve per iteration, and no n x n factorization.
+it) and applied by the Woodbury identity with an r x r solve (r = 8 for the seed). So a step
+costs a few matrix-vector products, force evaluations and one small solve per iteration, and no
+n x n factorization.
 """
 
 from __future__ import annotations
@@ -56,8 +57,8 @@ class StepProblem(eqx.Module):
     The generalized force is ``Q = internal_force(q, v) + ds/dq^T interface_force(s, s_dot)``
     with ``s = interface(q)``. The first ``fast`` interface coordinates (the clearance joints) have
     their block of the iteration matrix re-evaluated at every Newton iteration; the rest (hinge
-    and hub torques: springs, cable loop, latches, controller) are folded into the refreshed part. constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the
-    internal force; interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); mass: M.
+    and hub torques: springs, cable loop, latches, controller) are folded into the refreshed part.
+    constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force; interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); mass: M.
     """
 
     mass: Float[Array, "n n"]
