@@ -125,7 +125,8 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
     f0 = _joint_forces(system, out0, alpha0.lam)
     zeros_j = jnp.zeros_like(f0)
     carry0 = _Carry(alpha=alpha0, mech=mech0, failed=jnp.array(False), failure_time=jnp.array(jnp.nan, dtype),
-                    newton=jnp.zeros((), dtype), iterations=jnp.zeros((), dtype), force=f0, peak_force=f0, impulse=zeros_j,
+                    newton=jnp.zeros((), dtype), iterations=jnp.zeros((), dtype), force=f0, peak_force=f0,
+                    impulse=zeros_j,
                     lock=out0.lock_torque, peak_lock=jnp.abs(out0.lock_torque), ccl=out0.ccl_torque)
 
     def one_step(matrix, carry: _Carry, step_index):

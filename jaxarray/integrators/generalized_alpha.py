@@ -58,7 +58,8 @@ class StepProblem(eqx.Module):
     with ``s = interface(q)``. The first ``fast`` interface coordinates (the clearance joints) have
     their block of the iteration matrix re-evaluated at every Newton iteration; the rest (hinge
     and hub torques: springs, cable loop, latches, controller) are folded into the refreshed part.
-    constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force; interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); mass: M.
+    constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force;
+    interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); mass: M.
     """
 
     mass: Float[Array, "n n"]
