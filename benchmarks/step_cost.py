@@ -15,21 +15,15 @@ import argparse
 import json
 import math
 import os
-import sys
 import time
 
-if "--devices" in sys.argv:  # must precede the jax import: forced host devices share the cores
-    _n = sys.argv[sys.argv.index("--devices") + 1]
-    os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}"
+import jax
+import jax.numpy as jnp
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
-
-import jaxarray as ja  # noqa: E402
+import jaxarray as ja
 from jaxarray.integrators import GeneralizedAlpha
-from jaxarray.simulate import _problem, _simulate  # noqa: E402
-from jaxarray.system import ArraySystem  # noqa: E402
+from jaxarray.simulate import _problem, _simulate
+from jaxarray.system import ArraySystem
 
 CASES = ["flexible-clearance", "flexible-ideal", "rigid-clearance", "rigid-ideal"]
 
@@ -65,13 +59,8 @@ def bench(case: str, t_end: float, batch: int, full_t_end: float) -> dict:
     run_s = time.perf_counter() - t0
     step_us = run_s / config.n_steps * 1e6
 
-    devices = jax.devices()
-    padded = -(-batch // len(devices)) * len(devices)  # a multiple of the device count
-    ks = jnp.linspace(0.1, 0.5, padded)
-    ths = jnp.linspace(0.5, 2.5, padded) * math.pi
-    if len(devices) > 1:
-        sharding = NamedSharding(Mesh(devices, ("d",)), PartitionSpec("d"))
-        ks, ths = jax.device_put(ks, sharding), jax.device_put(ths, sharding)
+    ks = jnp.linspace(0.1, 0.5, batch)
+    ths = jnp.linspace(0.5, 2.5, batch) * math.pi
     batched = jax.jit(jax.vmap(lambda k, th: _simulate(params, ja.Design(k, th), config)))
     t0 = time.perf_counter()
     bcompiled = batched.lower(ks, ths).compile()
@@ -80,12 +69,12 @@ def bench(case: str, t_end: float, batch: int, full_t_end: float) -> dict:
     t0 = time.perf_counter()
     jax.block_until_ready(bcompiled(ks * 1.01, ths))
     brun_s = time.perf_counter() - t0
-    per_design_step_us = brun_s / config.n_steps / padded * 1e6
+    per_design_step_us = brun_s / config.n_steps / batch * 1e6
     full_steps = round(full_t_end / config.dt)
     flops = _step_flops(config)
     return dict(
         case=case, dt=config.dt, steps_measured=config.n_steps, newton_iterations=config.newton_iterations,
-        devices=len(devices), compile_s=compile_s, step_us=step_us, batch=padded, batch_compile_s=bcompile_s,
+        compile_s=compile_s, step_us=step_us, batch=batch, batch_compile_s=bcompile_s,
         batch_per_design_step_us=per_design_step_us, batch_speedup=step_us / per_design_step_us,
         full_t_end=full_t_end, full_steps=full_steps,
         single_run_full_s=step_us * full_steps * 1e-6,
@@ -100,8 +89,6 @@ def main() -> None:
     ap.add_argument("--full-t-end", type=float, default=8.0, help="horizon the times are scaled to [s]")
     ap.add_argument("--batch", type=int, default=25, help="designs in the vmapped batch (default 25)")
     ap.add_argument("--only", choices=CASES, nargs="+", default=CASES)
-    ap.add_argument("--devices", type=int, default=1,
-                    help="forced host devices to shard the batch over (XLA_FLAGS; default 1)")
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     print(f"jax {jax.__version__}, devices {jax.devices()}, cores {os.cpu_count()}", flush=True)
