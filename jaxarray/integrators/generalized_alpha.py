@@ -182,16 +182,15 @@ class GeneralizedAlpha(eqx.Module):
             x = jnp.where(dq > 0.9 * dq_prev, 0.5, 1.0) * x
             return (a + x[:n], lam + x[n:], dq), None
 
-        carry, _ = jax.lax.scan(newton, (state.a, state.lam, jnp.asarray(jnp.inf)), None, length=self.iterations)
-        extra = self.max_iterations - self.iterations
-        taken = jnp.asarray(self.iterations)
-        if extra > 0:
-            def more(c):
-                k, inner = c
-                return k + 1, newton(inner, None)[0]
+        def more(c):
+            k, inner = c
+            return k + 1, newton(inner, None)[0]
 
-            k, carry = jax.lax.while_loop(lambda c: (c[0] < extra) & (c[1][2] > self.tol), more, (0, carry))
-            taken = taken + k
+        def needed(c):
+            k, (_, _, dq) = c
+            return (k < self.iterations) | ((k < self.max_iterations) & (dq > self.tol))
+
+        taken, carry = jax.lax.while_loop(needed, more, (0, (state.a, state.lam, jnp.asarray(jnp.inf))))
         a, lam, dq = carry
         abar = abar_base + c_ab * a
         q, v = kinematics(a)
