@@ -109,3 +109,19 @@ def test_unpivoted_solve_matches_lapack():
         rhs = rng.normal(size=(n, 3))
         x = np.asarray(solve_unpivoted(jnp.asarray(m), jnp.asarray(rhs)))
         np.testing.assert_allclose(m @ x, rhs, atol=1e-9 * np.abs(m).max() * np.abs(x).max())
+
+
+def test_gradient_through_a_short_run_matches_finite_differences():
+    """d theta_1(T) / d K by reverse mode (fixed Newton count) against a central difference."""
+    config = ja.Config(system="rigid", joints="ideal", t_end=0.02, dt=1e-3, output_interval=1e-2,
+                       newton_max_iterations=3)
+    params = ja.Params()
+
+    def theta1(k):
+        return _simulate(params, ja.Design(k, 1.5 * math.pi), config).theta[-1, 0]
+
+    grad = float(jax.jit(jax.grad(theta1))(0.3))
+    f = jax.jit(theta1)
+    fd = (float(f(0.3 + 1e-4)) - float(f(0.3 - 1e-4))) / 2e-4
+    assert grad == pytest.approx(fd, rel=1e-5)
+    assert grad > 0  # a stiffer spring deploys faster

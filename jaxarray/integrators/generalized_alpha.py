@@ -78,7 +78,8 @@ class GeneralizedAlpha(eqx.Module):
     Every step takes ``iterations`` Newton iterations, then continues (up to ``max_iterations`` in
     all) only while the last correction exceeds ``tol``. Under ``vmap`` the extra iterations run
     for the whole batch while any member needs them, so the fixed count is chosen to be enough
-    for almost every step.
+    for almost every step. With ``max_iterations == iterations`` the loop is a ``lax.scan``, so
+    reverse-mode gradients through a step exist (a ``while_loop`` supports forward mode only).
     """
 
     h: float = eqx.field(static=True)
@@ -190,7 +191,12 @@ class GeneralizedAlpha(eqx.Module):
             k, (_, _, dq) = c
             return (k < self.iterations) | ((k < self.max_iterations) & (dq > self.tol))
 
-        taken, carry = jax.lax.while_loop(needed, more, (0, (state.a, state.lam, jnp.asarray(jnp.inf))))
+        start = (state.a, state.lam, jnp.asarray(jnp.inf))
+        if self.max_iterations > self.iterations:
+            taken, carry = jax.lax.while_loop(needed, more, (0, start))
+        else:  # a fixed count: a scan, which reverse-mode autodiff can differentiate
+            carry, _ = jax.lax.scan(newton, start, None, length=self.iterations)
+            taken = jnp.asarray(self.iterations)
         a, lam, dq = carry
         abar = abar_base + c_ab * a
         q, v = kinematics(a)
