@@ -96,6 +96,7 @@ def _problem(system: ArraySystem, params: Params, design: Design, mech: Mechanis
         interface=lambda q: system.interface(q, params),
         interface_force=lambda s, sd: system.mechanism_forces(s, sd, mech, params, design).f,
         interface_jacobians=lambda s, sd: system.mechanism_jacobians(s, sd, mech, params, design),
+        fast_jacobians=lambda s, sd: system.joint_jacobians(s, sd, mech, params, design),
         fast=4 * system.n_clearance,
         internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
     )

@@ -233,24 +233,45 @@ class ArraySystem(eqx.Module):
         fj, normals = jax.vmap(self._joint_force, (0, 0, 0, None))(
             joints, joints_dot, state.approach_speed, params)
         tau, lock, loop = self._hinge_torques(theta, theta_dot, state, params, design)
-        f = jnp.concatenate([fj.reshape(-1), tau, attitude_torque(phi, phi_dot, params)[None]])
+        f = self._stack_forces(fj, tau, phi, phi_dot, params)
         return MechanismOutput(f=f, contact_normal=normals, lock_torque=lock, ccl_torque=loop)
+
+    def _joint_blocks(self, joints, joints_dot, state: MechanismState, params: Params):
+        """Per clearance joint: (df/dx (j, 4, 4), df/dx_dot (j, 4, 4), f (j, 4)) by forward mode."""
+        jf = lambda x, xd, c: (self._joint_force(x, xd, c, params)[0],) * 2  # noqa: E731
+        (jx, jxd), fj = jax.vmap(jax.jacfwd(jf, argnums=(0, 1), has_aux=True))(
+            joints, joints_dot, state.approach_speed)
+        return jx, jxd, fj
+
+    @staticmethod
+    def _stack_forces(fj, tau, phi, phi_dot, params: Params):
+        return jnp.concatenate([fj.reshape(-1), tau, attitude_torque(phi, phi_dot, params)[None]])
 
     def mechanism_jacobians(self, s, s_dot, state: MechanismState, params: Params, design: Design):
         """(f, df/ds, df/ds_dot): each block depends only on its own interface coordinates, so the
         Jacobians are block-diagonal and formed block by block (4 x 4 per joint, h x h, 1 x 1)."""
         joints, theta, phi = self._split(s)
         joints_dot, theta_dot, phi_dot = self._split(s_dot)
-        jf = lambda x, xd, c: (self._joint_force(x, xd, c, params)[0],) * 2  # noqa: E731
-        (jx, jxd), fj = jax.vmap(jax.jacfwd(jf, argnums=(0, 1), has_aux=True))(
-            joints, joints_dot, state.approach_speed)
+        jx, jxd, fj = self._joint_blocks(joints, joints_dot, state, params)
         hf = lambda th, thd: (self._hinge_torques(th, thd, state, params, design)[0],) * 2  # noqa: E731
         (ht, htd), tau = jax.jacfwd(hf, argnums=(0, 1), has_aux=True)(theta, theta_dot)
-        f = jnp.concatenate([fj.reshape(-1), tau, attitude_torque(phi, phi_dot, params)[None]])
         kp = -jnp.asarray(params.attitude_kp).reshape(1, 1)
         kd = -jnp.asarray(params.attitude_kd).reshape(1, 1)
         block = jax.scipy.linalg.block_diag
-        return f, block(*jx, ht, kp), block(*jxd, htd, kd)
+        return self._stack_forces(fj, tau, phi, phi_dot, params), block(*jx, ht, kp), block(*jxd, htd, kd)
+
+    def joint_jacobians(self, s, s_dot, state: MechanismState, params: Params, design: Design):
+        """(f, df/ds, df/ds_dot) with the Jacobians of the clearance-joint block only
+        (``4 n_clearance`` square): what each Newton iteration needs."""
+        joints, theta, phi = self._split(s)
+        joints_dot, theta_dot, phi_dot = self._split(s_dot)
+        jx, jxd, fj = self._joint_blocks(joints, joints_dot, state, params)
+        tau = self._hinge_torques(theta, theta_dot, state, params, design)[0]
+        f = self._stack_forces(fj, tau, phi, phi_dot, params)
+        if not self.n_clearance:
+            return f, jnp.zeros((0, 0)), jnp.zeros((0, 0))
+        block = jax.scipy.linalg.block_diag
+        return f, block(*jx), block(*jxd)
 
     def internal_force(self, q, v, params: Params) -> Float[Array, " n"]:
         parts = [jnp.zeros(4)]
@@ -266,12 +287,6 @@ class ArraySystem(eqx.Module):
             ks.append(kk)
             cs.append(ck)
         return jax.scipy.linalg.block_diag(*ks), jax.scipy.linalg.block_diag(*cs)
-
-    def force(self, q, v, state: MechanismState, params: Params, design: Design):
-        """Total generalized force Q(q, v) [N, N m]."""
-        s, s_dot, vjp = _interface_linearization(self, q, v, params)
-        out = self.mechanism_forces(s, s_dot, state, params, design)
-        return self.internal_force(q, v, params) + vjp(out.f)[0]
 
     def mechanism_output(self, q, v, state: MechanismState, params: Params, design: Design):
         """Mechanism forces and recorded quantities at (q, v)."""
@@ -315,17 +330,4 @@ class ArraySystem(eqx.Module):
         return kinetic + strain + potential
 
 
-def _interface_linearization(system: ArraySystem, q, v, params: Params):
-    """s(q), s_dot = ds/dq v, and the transpose map f -> ds/dq^T f."""
-    fn = lambda x: system.interface(x, params)  # noqa: E731
-    s, s_dot = jax.jvp(fn, (q,), (v,))
-    _, vjp = jax.vjp(fn, q)
-    return s, s_dot, vjp
-
-
-def interface_jacobian(system: ArraySystem, q, params: Params) -> Float[Array, "r n"]:
-    """G = ds/dq, dense ``(r, n)``."""
-    return jax.jacrev(lambda x: system.interface(x, params))(q)
-
-
-__all__ = ["ArraySystem", "MechanismOutput", "MechanismState", "interface_jacobian"]
+__all__ = ["ArraySystem", "MechanismOutput", "MechanismState"]

@@ -59,7 +59,8 @@ class StepProblem(eqx.Module):
     their block of the iteration matrix re-evaluated at every Newton iteration; the rest (hinge
     and hub torques: springs, cable loop, latches, controller) are folded into the refreshed part.
     constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force;
-    interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); mass: M.
+    interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); fast_jacobians(s, s_dot) -> the same
+    with the Jacobians of the first ``fast`` coordinates only; mass: M.
     """
 
     mass: Float[Array, "n n"]
@@ -68,6 +69,7 @@ class StepProblem(eqx.Module):
     interface: Callable
     interface_force: Callable
     interface_jacobians: Callable
+    fast_jacobians: Callable
     fast: int = eqx.field(static=True)
     internal_jacobians: Callable
 
@@ -166,7 +168,7 @@ class GeneralizedAlpha(eqx.Module):
             # Mechanism block at the current iterate: H = -(f_s + gamma' f_sdot) / beta'.
             s, s_dot = jax.jvp(problem.interface, (q,), (v,))
             _, s_vjp = jax.vjp(problem.interface, q)
-            f, fs, fsd = problem.interface_jacobians(s, s_dot)
+            f, fs, fsd = problem.fast_jacobians(s, s_dot)
             force = problem.internal_force(q, v) + s_vjp(f)[0]
             phi, phi_vjp = jax.vjp(problem.constraints, q)
             res = problem.mass @ a + phi_vjp(lam)[0] - force
@@ -174,7 +176,7 @@ class GeneralizedAlpha(eqx.Module):
             x = matrix.inverse @ rhs
             if nf:
                 # Woodbury: J^{-1} b = x0 - Y P G_f x0, x0 = J_s^{-1} b, P = H (I + W H)^{-1}.
-                hmat = -(gp * fsd[:nf, :nf] + fs[:nf, :nf]) / bp
+                hmat = -(gp * fsd + fs) / bp
                 p = solve_unpivoted((jnp.eye(nf) + matrix.w @ hmat).T, hmat.T).T
                 x = x - matrix.y @ (p @ (matrix.g @ x[:n]))
             dq = jnp.max(jnp.abs(x[:n])) / bp
