@@ -1,6 +1,8 @@
-"""Saving and loading one run (``.npz`` arrays plus a JSON ``meta`` entry).
+"""Saving and loading runs and sweeps (``.npz`` arrays plus a JSON ``meta`` entry), and CSV export.
 
 With the sweep module, this is the only part of the package that touches the disk.
+
+One run (:func:`save_run`, :func:`load_run`):
 
 Arrays (leading axis: output samples n; h hinges, j joints, l cable loops), SI units:
 ``t`` [s]; ``theta`` (n, h) and ``theta1``, ``theta2``, ... (one per hinge) [rad]; ``psi`` (n, h)
@@ -12,10 +14,21 @@ chord angles [rad]; ``phi`` hub angle [rad]; ``contact_force`` and ``contact_for
 ``meta`` is a JSON string: ``version`` (``jaxarray.__version__``), ``params`` (every
 :class:`~jaxarray.Params` field), ``design``, ``config`` (every :class:`~jaxarray.Config` field)
 and ``indices`` (:meth:`~jaxarray.Indices.as_dict`; NaN written as null).
+
+A sweep of N designs (:func:`save_sweep`, :func:`load_sweep`, :func:`write_csv`), ``results.npz``:
+``stiffness``, ``residual_preload`` (N,) and ``param_<name>`` for every per-design parameter;
+the indices ``latch_time`` [s], ``stabilization_time`` [s], ``max_contact_force`` [N],
+``impulse_sum`` [N s], ``max_lock_torque`` [N m] (N,), NaN where the value does not exist;
+``status`` (N,) bit set (1 failed, 2 not latched, 4 not settled, 8 impulse window truncated);
+``failure_time`` [s], ``hinge_latch_time`` (N, h) [s], ``newton_iterations``, ``newton_correction``;
+optionally ``series_t`` (n,) and ``series_<name>`` (N, n, ...) time series. ``meta`` (JSON):
+``version``, ``config``, ``params`` (shared values; per-design fields as lists), ``varied``,
+``grid_shape``, ``units``, ``status_bits`` and the sweep's ``run`` information.
 """
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import math
@@ -26,11 +39,19 @@ from typing import Any
 import numpy as np
 
 from .config import Config
-from .indices import Indices
+from .indices import _MESSAGES, Indices, describe_status
 from .params import Design, Params
 from .simulate import Result
 
-__all__ = ["save_run", "load_run", "run_meta", "jsonable"]
+__all__ = ["save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep", "load_sweep", "write_csv",
+           "INDEX_NAMES", "INDEX_UNITS", "SERIES_NAMES"]
+
+#: The evaluation indices stored per design, in table order.
+INDEX_NAMES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
+INDEX_UNITS = {"latch_time": "s", "stabilization_time": "s", "max_contact_force": "N", "impulse_sum": "N s",
+               "max_lock_torque": "N m"}
+#: Time series a sweep can keep per design (``t`` is shared).
+SERIES_NAMES = ("t", "theta", "psi", "contact_force_peak", "impulse", "lock_torque", "ccl_torque", "energy")
 
 _SERIES = ("t", "psi", "phi", "contact_force", "contact_force_peak", "impulse", "lock_torque",
            "lock_torque_peak", "ccl_torque", "energy", "latch_time", "failed", "failure_time",
@@ -103,3 +124,146 @@ def load_run(path: str | os.PathLike) -> dict[str, Any]:
         out: dict[str, Any] = {name: data[name] for name in data.files if name != "meta"}
         out["meta"] = json.loads(str(data["meta"])) if "meta" in data.files else {}
     return out
+
+
+@dataclasses.dataclass
+class SweepResult:
+    """The outcome of :func:`jaxarray.sweep.sweep` (numpy arrays; N designs).
+
+    designs: ``stiffness`` [N m/rad] and ``residual_preload`` [rad], (N,) each. varied: per-design
+    values of other Params fields. indices: :data:`INDEX_NAMES` -> (N,) (NaN: does not exist; see
+    ``status``). series: optional time series (``t`` (n,), others (N, n, ...)). params: the
+    parameters (per-design fields batched); config: the static configuration; grid_shape: (n_K,
+    n_theta) for a grid sweep; meta: run information (devices, chunking, wall time).
+    """
+
+    designs: dict[str, np.ndarray]
+    varied: dict[str, np.ndarray]
+    indices: dict[str, np.ndarray]
+    status: np.ndarray
+    failure_time: np.ndarray
+    hinge_latch_time: np.ndarray
+    newton_iterations: np.ndarray
+    newton_correction: np.ndarray
+    params: Params
+    config: Config
+    series: dict[str, np.ndarray] | None = None
+    grid_shape: tuple[int, int] | None = None
+    meta: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.status.shape[0])
+
+    @property
+    def failed(self) -> np.ndarray:
+        """True where the run diverged."""
+        return (self.status & 1) != 0
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per design: design values, per-design parameters, indices, status and its reasons."""
+        out = []
+        for i in range(len(self)):
+            row: dict[str, Any] = {"design": i, "stiffness": float(self.designs["stiffness"][i]),
+                                   "residual_preload": float(self.designs["residual_preload"][i]),
+                                   "residual_preload_pi": float(self.designs["residual_preload"][i] / math.pi)}
+            for name, v in self.varied.items():
+                row[name] = jsonable(v[i])
+            for name in INDEX_NAMES:
+                row[name] = jsonable(float(self.indices[name][i]))
+            row["status"] = int(self.status[i])
+            row["status_text"] = "; ".join(describe_status(int(self.status[i]))) or "ok"
+            row["failure_time"] = jsonable(float(self.failure_time[i]))
+            out.append(row)
+        return out
+
+    def grid(self, name: str) -> np.ndarray:
+        """Index ``name`` reshaped to ``grid_shape`` (n_K, n_theta)."""
+        if self.grid_shape is None:
+            raise ValueError("this sweep is not a (K, theta_r) grid")
+        return np.asarray(self.indices[name]).reshape(self.grid_shape)
+
+
+def _sweep_meta(result: SweepResult) -> dict:
+    from . import __version__
+
+    return jsonable({
+        "kind": "jaxarray sweep",
+        "version": __version__,
+        "n_designs": len(result),
+        "config": dataclasses.asdict(result.config),
+        "params": result.params.as_dict(),
+        "varied": sorted(result.varied),
+        "grid_shape": list(result.grid_shape) if result.grid_shape else None,
+        "units": {"stiffness": "N m/rad", "residual_preload": "rad", **INDEX_UNITS},
+        "status_bits": {str(bit): msg for bit, msg in _MESSAGES.items()},
+        "series": sorted(result.series) if result.series else [],
+        "run": result.meta,
+    })
+
+
+def save_sweep(path: str | os.PathLike, result: SweepResult) -> Path:
+    """Write a sweep to one self-describing ``.npz`` file (atomically); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays: dict[str, np.ndarray] = {k: np.asarray(v) for k, v in result.designs.items()}
+    arrays.update({f"param_{k}": np.asarray(v) for k, v in result.varied.items()})
+    arrays.update({k: np.asarray(v) for k, v in result.indices.items()})
+    for name in ("status", "failure_time", "hinge_latch_time", "newton_iterations", "newton_correction"):
+        arrays[name] = np.asarray(getattr(result, name))
+    for name, v in (result.series or {}).items():
+        arrays[f"series_{name}"] = np.asarray(v)
+    arrays["meta"] = np.array(json.dumps(_sweep_meta(result), allow_nan=False))
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    os.replace(tmp, path)
+    return path
+
+
+def load_sweep(path: str | os.PathLike) -> SweepResult:
+    """Read a sweep written by :func:`save_sweep` (a ``results.npz`` file or the sweep's folder)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "results.npz"
+    with np.load(path, allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+        if meta.get("kind") != "jaxarray sweep":
+            raise ValueError(f"{path} is not a jaxarray sweep results file")
+        arrays = {name: data[name] for name in data.files if name != "meta"}
+    varied = {k[6:]: v for k, v in arrays.items() if k.startswith("param_")}
+    params_dict = dict(meta["params"])
+    fields = {f.name: f for f in dataclasses.fields(Params)}
+    values = {}
+    for name, v in params_dict.items():
+        if name in varied:
+            values[name] = varied[name]
+        elif isinstance(v, list):
+            values[name] = tuple(float(x) for x in v)
+        elif name in fields:
+            values[name] = float(v)
+    series = {k[7:]: v for k, v in arrays.items() if k.startswith("series_")} or None
+    return SweepResult(
+        designs={"stiffness": arrays["stiffness"], "residual_preload": arrays["residual_preload"]},
+        varied=varied, indices={name: arrays[name] for name in INDEX_NAMES},
+        status=arrays["status"], failure_time=arrays["failure_time"], hinge_latch_time=arrays["hinge_latch_time"],
+        newton_iterations=arrays["newton_iterations"], newton_correction=arrays["newton_correction"],
+        params=Params(**values), config=Config(**meta["config"]), series=series,
+        grid_shape=tuple(meta["grid_shape"]) if meta.get("grid_shape") else None, meta=meta.get("run", {}),
+    )
+
+
+def write_csv(path: str | os.PathLike, result: SweepResult) -> Path:
+    """The indices table, one row per design (units in the header; empty cell = does not exist)."""
+    path = Path(path)
+    rows = result.rows()
+    units = {"stiffness": "N m/rad", "residual_preload": "rad", "residual_preload_pi": "pi rad",
+             "failure_time": "s", **INDEX_UNITS}
+    header = list(rows[0])
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([f"{h} [{units[h]}]" if h in units else h for h in header])
+        for row in rows:
+            w.writerow(["" if row[h] is None else row[h] for h in header])
+    os.replace(tmp, path)
+    return path

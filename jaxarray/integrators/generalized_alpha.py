@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._dense import solve_unpivoted
+from ._dense import inv, solve_unpivoted
 
 
 class AlphaState(eqx.Module):
@@ -123,7 +123,7 @@ class GeneralizedAlpha(eqx.Module):
         m = gq.shape[0]
         hess_vv = jax.jvp(lambda x: jax.jvp(problem.constraints, (x,), (v,))[1], (q,), (v,))[1]
         kkt = jnp.block([[problem.mass, gq.T], [gq, jnp.zeros((m, m))]])
-        sol = jnp.linalg.solve(kkt, jnp.concatenate([self.force(problem, q, v), -hess_vv]))
+        sol = inv(kkt) @ jnp.concatenate([self.force(problem, q, v), -hess_vv])
         a = sol[:n]
         return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:])
 
@@ -141,7 +141,7 @@ class GeneralizedAlpha(eqx.Module):
         gq = jax.jacrev(problem.constraints)(state.q)
         m = gq.shape[0]
         js = jnp.block([[s, gq.T], [gq, jnp.zeros((m, m))]])
-        inverse = jnp.linalg.inv(js)
+        inverse = inv(js)
         g_fast = g[:nf]
         u = jnp.concatenate([g_fast.T, jnp.zeros((m, nf))])
         y = inverse @ u

@@ -1,0 +1,314 @@
+"""Design sweeps: ``simulate`` + ``compute_indices`` vmapped in chunks, sharded over every JAX device.
+
+A sweep evaluates N designs (any mix of (K, theta_r) and per-design values of any
+:class:`~jaxarray.Params` field) in chunks of a fixed size, so one program is compiled per
+configuration and memory stays bounded. Each chunk is split over the devices of a 1-D mesh by
+``jax.shard_map`` (each device runs its own vmapped share; no collectives), so the same code runs
+on one CPU, on several forced host devices (``XLA_FLAGS=--xla_force_host_platform_device_count=N``),
+on a GPU, and on several hosts after ``jax.distributed.initialize()`` (every process runs the same
+sweep; inputs are global arrays built with ``jax.make_array_from_callback``, outputs are gathered
+with ``process_allgather``, and only process 0 writes).
+
+With an output folder the sweep is resumable: each finished chunk is written at once (atomically)
+to ``DIR/chunks/``; a rerun with ``resume=True`` loads them and computes only the rest. At the end
+the folder holds ``results.npz`` (self-describing; :func:`~jaxarray.results.load_sweep`) and
+``indices.csv``. Folder layout::
+
+    DIR/sweep.json            manifest: version, config, params, designs' fingerprint, chunking
+    DIR/designs.npz           the designs and per-design parameter values
+    DIR/chunks/chunk_00003.npz  indices (and optionally series) of designs [3c, 4c)
+    DIR/results.npz, DIR/indices.csv   written when every chunk is done
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jaxtyping import ArrayLike
+
+from .config import Config
+from .indices import compute_indices
+from .params import Design, InvalidParameterError, Params, validate_design, validate_params
+from .results import INDEX_NAMES, SERIES_NAMES, SweepResult, jsonable, save_sweep, write_csv
+from .simulate import _simulate
+
+__all__ = ["sweep", "design_grid", "expand", "batched_fields", "describe_progress", "SweepMismatchError"]
+
+_SCALAR_NDIM = {f.name: np.ndim(f.default) for f in dataclasses.fields(Params)}
+
+
+class SweepMismatchError(ValueError):
+    """The output folder holds a different sweep (other designs, parameters or configuration)."""
+
+
+def design_grid(stiffness: tuple[float, float] = (0.1, 0.5),
+                residual_preload: tuple[float, float] = (0.5 * math.pi, 2.5 * math.pi),
+                shape: tuple[int, int] = (5, 5)) -> Design:
+    """A uniform ``shape = (n_K, n_theta)`` grid over ``stiffness`` [N m/rad] x ``residual_preload``
+    [rad] (seed §3.4: 5 x 5 over [0.1, 0.5] x [0.5, 2.5] pi), flattened K-major: design
+    ``i * n_theta + j`` has the i-th stiffness and the j-th preload."""
+    nk, nt = (int(s) for s in shape)
+    if nk < 1 or nt < 1:
+        raise InvalidParameterError(f"grid shape = {shape!r} must have both sizes >= 1")
+    k = np.linspace(*stiffness, nk) if nk > 1 else np.array([stiffness[0]], float)
+    t = np.linspace(*residual_preload, nt) if nt > 1 else np.array([residual_preload[0]], float)
+    kk, tt = np.meshgrid(k, t, indexing="ij")
+    return Design(stiffness=kk.ravel(), residual_preload=tt.ravel())
+
+
+def expand(designs: Design, params: Params, name: str, values: ArrayLike) -> tuple[Design, Params]:
+    """Every design with every value of the Params field ``name`` (design-major): returns designs
+    and params batched over ``len(designs) * len(values)``. Already-batched fields are repeated."""
+    if name not in _SCALAR_NDIM:
+        raise InvalidParameterError(f"{name!r} is not a Params field (see `jaxarray params`)")
+    n = _n_designs(designs)
+    values = np.asarray(values, float)
+    if values.ndim != _SCALAR_NDIM[name] + 1:
+        raise InvalidParameterError(f"values of {name} must have shape (m,) + the field's shape; got {values.shape}")
+    m = values.shape[0]
+    rep = lambda x: np.repeat(np.asarray(x, float), m, axis=0)  # noqa: E731
+    new_designs = Design(stiffness=rep(designs.stiffness), residual_preload=rep(designs.residual_preload))
+    changes = {f: rep(getattr(params, f)) for f in batched_fields(params, n)}
+    changes[name] = np.tile(values, (n,) + (1,) * (values.ndim - 1))
+    return new_designs, params.replace(**changes)
+
+
+def batched_fields(params: Params, n: int) -> list[str]:
+    """Names of the Params fields that carry one value per design (a leading axis of length n)."""
+    out = []
+    for name, ndim in _SCALAR_NDIM.items():
+        shape = np.shape(getattr(params, name))
+        if len(shape) == ndim + 1:
+            if shape[0] != n:
+                raise InvalidParameterError(
+                    f"{name} has {shape[0]} per-design values but the sweep has {n} designs")
+            out.append(name)
+        elif len(shape) != ndim:
+            raise InvalidParameterError(f"{name} has shape {shape}; expected {ndim}-d (shared) or "
+                                        f"{ndim + 1}-d (one value per design)")
+    return out
+
+
+def _n_designs(designs: Design) -> int:
+    k, t = np.shape(designs.stiffness), np.shape(designs.residual_preload)
+    if len(k) != 1 or k != t:
+        raise InvalidParameterError(
+            f"designs need 1-d stiffness and residual_preload arrays of one length; got shapes {k} and {t}")
+    return k[0]
+
+
+@functools.lru_cache(maxsize=16)
+def _kernel(config: Config, batched: tuple[str, ...], series: bool, devices: tuple) -> Callable:
+    """The jitted chunk function for one configuration, set of batched fields and device set."""
+    def one(params: Params, design: Design) -> dict:
+        r = _simulate(params, design, config)
+        ind = compute_indices(r, params)
+        out = {name: getattr(ind, name) for name in INDEX_NAMES}
+        out.update(status=ind.status, failure_time=r.failure_time, hinge_latch_time=r.latch_time,
+                   newton_iterations=r.newton_iterations, newton_correction=r.newton_correction)
+        if series:
+            out.update({name: getattr(r, name) for name in SERIES_NAMES if name != "t"})
+        return out
+
+    axes = Params(**{f: (0 if f in batched else None) for f in _SCALAR_NDIM})
+    fn = jax.vmap(one, in_axes=(axes, 0))
+    if len(devices) > 1:
+        mesh = Mesh(np.array(devices), ("d",))
+        specs = Params(**{f: (PartitionSpec("d") if f in batched else PartitionSpec()) for f in _SCALAR_NDIM})
+        fn = jax.shard_map(fn, mesh=mesh, in_specs=(specs, PartitionSpec("d")), out_specs=PartitionSpec("d"),
+                           check_vma=False)
+    return jax.jit(fn)
+
+
+def _fingerprint(designs: dict[str, np.ndarray], params: Params, config: Config, series: bool) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps({"config": dataclasses.asdict(config), "series": series,
+                         "params": jsonable(params.as_dict())}, sort_keys=True).encode())
+    for name in sorted(designs):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(designs[name], dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def _atomic_savez(path: Path, **arrays) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    os.replace(tmp, path)
+
+
+def _chunk_path(out: Path, k: int) -> Path:
+    return out / "chunks" / f"chunk_{k:05d}.npz"
+
+
+def _global(x: np.ndarray, sharding: NamedSharding | None):
+    if sharding is None:
+        return x
+    return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
+
+
+def _gather(tree):
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        tree = multihost_utils.process_allgather(tree, tiled=True)
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def sweep(params: Params, designs: Design, config: Config | None = None, *, out: str | os.PathLike | None = None,
+          resume: bool = False, chunk_size: int | None = None, series: bool = False,
+          devices: Sequence[Any] | None = None, progress: bool = True,
+          on_chunk: Callable[[int, int], None] | None = None,
+          grid_shape: tuple[int, int] | None = None) -> SweepResult:
+    """Simulate every design and compute its indices.
+
+    params: shared values, or per-design values for any field (a leading axis of length N; see
+    :func:`expand`). designs: a :class:`Design` of 1-d arrays of length N (see :func:`design_grid`).
+    out: folder for the chunk checkpoints and final files (None: in memory only). resume: continue
+    a sweep in ``out`` (the same designs, params and config are required). chunk_size: designs per
+    compiled call (rounded up to a multiple of the device count; default 25 per device, at most N
+    rounded up); the last chunk is padded. series: also keep each design's time series
+    (theta, psi, contact_force_peak, lock_torque, ccl_torque, ... at the output interval).
+    devices: the devices to shard over (default: all of ``jax.devices()``). on_chunk(k, n_chunks)
+    is called after chunk k is stored. grid_shape: the (n_K, n_theta) shape of a
+    :func:`design_grid` sweep, recorded for the response-surface plots.
+
+    Designs that fail (diverged, never latched, did not settle) keep NaN indices and their status
+    bits; the other designs are unaffected. Ctrl-C (KeyboardInterrupt) stops after the stored
+    chunks; nothing stored is lost.
+    """
+    config = Config() if config is None else config
+    n = _n_designs(designs)
+    if n == 0:
+        raise InvalidParameterError("the sweep has no designs")
+    batched = tuple(batched_fields(params, n))
+    validate_params(params, n_hinges=config.n_panels)
+    validate_design(designs)
+    if grid_shape is not None and math.prod(grid_shape) != n:
+        raise InvalidParameterError(f"grid_shape = {grid_shape!r} does not match the {n} designs")
+    devices = tuple(jax.devices() if devices is None else devices)
+    nd = len(devices)
+    if chunk_size is None:
+        chunk_size = min(25 * nd, -(-n // nd) * nd)
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise InvalidParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
+    chunk_size = -(-chunk_size // nd) * nd
+
+    design_arrays = {"stiffness": np.asarray(designs.stiffness, float),
+                     "residual_preload": np.asarray(designs.residual_preload, float)}
+    varied = {f: np.asarray(getattr(params, f), float) for f in batched}
+    fp = _fingerprint(design_arrays | {f"param_{k}": v for k, v in varied.items()}, params, config, series)
+
+    out_dir = None if out is None else Path(out)
+    if out_dir is not None:
+        chunk_size = _prepare_folder(out_dir, resume, fp, chunk_size, n, config, params, design_arrays, varied,
+                                     series, grid_shape)
+    n_chunks = -(-n // chunk_size)
+    kernel = _kernel(config, batched, series, devices)
+    sharding = NamedSharding(Mesh(np.array(devices), ("d",)), PartitionSpec("d")) if nd > 1 else None
+
+    store: dict[int, dict[str, np.ndarray]] = {}
+    if out_dir is not None:
+        for k in range(n_chunks):
+            if _chunk_path(out_dir, k).exists():
+                with np.load(_chunk_path(out_dir, k)) as data:
+                    store[k] = {name: data[name] for name in data.files}
+
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=n_chunks, initial=len(store), unit="chunk", disable=not progress or jax.process_index() != 0,
+               desc=f"sweep {config.system}/{config.joints} ({n} designs, {chunk_size}/chunk, {nd} device(s))")
+    failed = sum(int(np.sum(c["status"] & 1 != 0)) for c in store.values())
+    start = time.perf_counter()
+    try:
+        for k in range(n_chunks):
+            if k in store:
+                continue
+            lo, hi = k * chunk_size, min((k + 1) * chunk_size, n)
+            idx = np.minimum(np.arange(lo, lo + chunk_size), n - 1)  # pad with the last design
+            shared = {f: getattr(params, f) for f in _SCALAR_NDIM if f not in batched}
+            p = Params(**shared, **{f: _global(varied[f][idx], sharding) for f in batched})
+            d = Design(stiffness=_global(design_arrays["stiffness"][idx], sharding),
+                       residual_preload=_global(design_arrays["residual_preload"][idx], sharding))
+            res = _gather(kernel(p, d))
+            res = {name: v[: hi - lo] for name, v in res.items()}
+            store[k] = res
+            if out_dir is not None and jax.process_index() == 0:
+                _atomic_savez(_chunk_path(out_dir, k), **res)
+            failed += int(np.sum(res["status"] & 1 != 0))
+            bar.set_postfix(failed=failed)
+            bar.update(1)
+            if on_chunk is not None:
+                on_chunk(k, n_chunks)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - start
+
+    merged = {name: np.concatenate([store[k][name] for k in range(n_chunks)]) for name in store[0]}
+    t = np.arange(config.n_outputs + 1) * (config.steps_per_output * config.dt) if series else None
+    result = SweepResult(
+        designs=design_arrays, varied=varied,
+        indices={name: merged[name] for name in INDEX_NAMES},
+        status=merged["status"].astype(np.int32), failure_time=merged["failure_time"],
+        hinge_latch_time=merged["hinge_latch_time"], newton_iterations=merged["newton_iterations"],
+        newton_correction=merged["newton_correction"],
+        series=({"t": t} | {name: merged[name] for name in SERIES_NAMES if name != "t"}) if series else None,
+        params=params, config=config, grid_shape=grid_shape,
+        meta={"n_devices": nd, "chunk_size": chunk_size, "n_chunks": n_chunks, "wall_time_s": wall,
+              "fingerprint": fp},
+    )
+    if out_dir is not None and jax.process_index() == 0:
+        save_sweep(out_dir / "results.npz", result)
+        write_csv(out_dir / "indices.csv", result)
+    return result
+
+
+def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, config: Config, params: Params,
+                    designs: dict, varied: dict, series: bool, grid_shape) -> int:
+    """Create the folder's manifest, or check it against this sweep when resuming; returns the chunk size."""
+    manifest = out / "sweep.json"
+    if manifest.exists():
+        old = json.loads(manifest.read_text())
+        if not resume:
+            raise SweepMismatchError(f"{out} already holds a sweep; resume it (resume=True, --resume) "
+                                     "or choose another folder")
+        if old.get("fingerprint") != fp:
+            raise SweepMismatchError(
+                f"{out} holds a different sweep (designs, parameters, config or series setting differ); "
+                "use the same options to resume, or another folder")
+        return int(old["chunk_size"])
+    if jax.process_index() != 0:
+        return chunk_size
+    from . import __version__
+
+    (out / "chunks").mkdir(parents=True, exist_ok=True)
+    _atomic_savez(out / "designs.npz", **designs, **{f"param_{k}": v for k, v in varied.items()})
+    tmp = manifest.with_name("sweep.json.tmp")
+    tmp.write_text(json.dumps(jsonable({
+        "version": __version__, "fingerprint": fp, "n_designs": n, "chunk_size": chunk_size,
+        "series": series, "grid_shape": list(grid_shape) if grid_shape else None,
+        "config": dataclasses.asdict(config), "params": params.as_dict(),
+        "varied": sorted(varied),
+    }), indent=1))
+    os.replace(tmp, manifest)
+    return chunk_size
+
+
+def describe_progress(out: str | os.PathLike) -> dict[str, int]:
+    """How many chunks of the sweep in ``out`` are stored, of how many."""
+    manifest = json.loads((Path(out) / "sweep.json").read_text())
+    n_chunks = -(-int(manifest["n_designs"]) // int(manifest["chunk_size"]))
+    done = sum(_chunk_path(Path(out), k).exists() for k in range(n_chunks))
+    return {"done": done, "total": n_chunks}
