@@ -1,7 +1,7 @@
-"""Command line: ``jaxarray simulate ...`` and ``jaxarray params``.
+"""Command line: ``jaxarray simulate``, ``jaxarray sweep``, ``jaxarray plot`` and ``jaxarray params``.
 
 Exit codes: 0 success; 2 bad input (message ``error: ...`` on stderr, nothing compiled);
-3 the run failed (diverged).
+3 the run failed (diverged); 130 a sweep was interrupted (Ctrl-C; finished chunks are kept).
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ import sys
 import time
 from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 from . import __version__
 from .config import Config
@@ -179,17 +181,42 @@ def parse_set(items: Sequence[str], params: Params | None = None) -> tuple[Param
     return params.replace(**changes), changes
 
 
+def _add_model_options(p: argparse.ArgumentParser) -> None:
+    """Options of the model and the run shared by ``simulate`` and ``sweep``."""
+    c = _DEFAULT_CONFIG
+    p.add_argument("--system", choices=("flexible", "rigid"), default=c.system,
+                   help="panel model: 'flexible' = ANCF beams (5 elements each), 'rigid' = rigid "
+                        "bodies of the same mass and inertia (default: %(default)s)")
+    p.add_argument("--joints", choices=("clearance", "ideal"), default=c.joints,
+                   help="joint model: 'clearance' = journal-bearing contact, 'ideal' = pinned "
+                        "revolute joints (default: %(default)s)")
+    p.add_argument("--t-end", type=_number("t_end"), default=c.t_end, metavar="S",
+                   help="simulated time [s], > 0 (default: %(default)s)")
+    p.add_argument("--dt", type=_number("dt"), default=c.dt, metavar="S",
+                   help="fixed integration time step [s], > 0 and <= output interval "
+                        "(default: %(default)s)")
+    p.add_argument("--output-interval", type=_number("output_interval"), default=c.output_interval,
+                   metavar="S",
+                   help="sampling interval of the outputs [s], a whole number of steps, <= t_end "
+                        "(default: %(default)s)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
+                   help="override a physical parameter (repeatable), e.g. --set friction=0.2 "
+                        "--set lock_angle=0.5pi,pi; NAME is a field listed by `jaxarray params`, "
+                        "VALUE in its SI unit")
+
+
 def _build_parser() -> _Parser:
     parser = _Parser(
         prog="jaxarray",
         description="Simulate the deployment of a two-panel solar array with clearance joints "
                     "(JAX; SI units throughout).",
-        epilog="Exit codes: 0 ok, 2 invalid input, 3 the simulation failed (diverged). "
+        epilog="Exit codes: 0 ok, 2 invalid input, 3 the simulation failed (diverged), 130 a sweep was "
+               "interrupted (rerun it with --resume). "
                "Run `jaxarray COMMAND --help` for the options of a command.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
-                                help="'simulate' (one run) or 'params' (list the defaults)")
-    c = _DEFAULT_CONFIG
+                                help="'simulate' (one run), 'sweep' (many designs), 'plot' (a sweep's figures) or "
+                                     "'params' (list the defaults)")
     sim = sub.add_parser(
         "simulate", help="run one deployment and print its evaluation indices",
         description="Run one deployment and print its evaluation indices: latch time [s], "
@@ -200,12 +227,6 @@ def _build_parser() -> _Parser:
                "Example: jaxarray simulate --system rigid --stiffness 0.3 --residual-preload 1.5pi "
                "--t-end 6 --json",
     )
-    sim.add_argument("--system", choices=("flexible", "rigid"), default=c.system,
-                     help="panel model: 'flexible' = ANCF beams (5 elements each), 'rigid' = rigid "
-                          "bodies of the same mass and inertia (default: %(default)s)")
-    sim.add_argument("--joints", choices=("clearance", "ideal"), default=c.joints,
-                     help="joint model: 'clearance' = journal-bearing contact, 'ideal' = pinned "
-                          "revolute joints (default: %(default)s)")
     sim.add_argument("--stiffness", type=_number("stiffness"), default=float(_DEFAULT_DESIGN.stiffness),
                      metavar="K",
                      help="stiffness K of torsion spring 1 [N m/rad], > 0; spring 2 has K/2 "
@@ -215,19 +236,7 @@ def _build_parser() -> _Parser:
                      help="residual preload angle theta_r left after latching [rad], >= 0; radians "
                           "(2.1) or a multiple of pi (1.5pi, pi, 0.5*pi, 1.5π, pi/2); seed range "
                           "0.5pi-2.5pi (default: 1pi)")
-    sim.add_argument("--t-end", type=_number("t_end"), default=c.t_end, metavar="S",
-                     help="simulated time [s], > 0 (default: %(default)s)")
-    sim.add_argument("--dt", type=_number("dt"), default=c.dt, metavar="S",
-                     help="fixed integration time step [s], > 0 and <= output interval "
-                          "(default: %(default)s)")
-    sim.add_argument("--output-interval", type=_number("output_interval"), default=c.output_interval,
-                     metavar="S",
-                     help="sampling interval of the outputs [s], a whole number of steps, <= t_end "
-                          "(default: %(default)s)")
-    sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
-                     help="override a physical parameter (repeatable), e.g. --set friction=0.2 "
-                          "--set lock_angle=0.5pi,pi; NAME is a field listed by `jaxarray params`, "
-                          "VALUE in its SI unit")
+    _add_model_options(sim)
     sim.add_argument("--json", action="store_true",
                      help="print one JSON object (indices, status, design, config, params) instead "
                           "of the text summary; NaN is written as null")
@@ -237,12 +246,221 @@ def _build_parser() -> _Parser:
                      help="also plot the run to this file (format from the extension: png, pdf, svg...)")
     sim.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
+    _add_sweep_parser(sub)
+    _add_plot_parser(sub)
+
     prm = sub.add_parser(
         "params", help="list the default physical parameters",
         description="List every default parameter (MODEL.md §2) with its value and SI unit.",
     )
     prm.add_argument("--json", action="store_true", help="print one JSON object: name -> value")
     return parser
+
+
+def _range(name: str, angle: bool = False):
+    def convert(text: str) -> float:
+        try:
+            value = parse_angle(text, name) if angle else float(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+        if not math.isfinite(value) or value < 0 or (not angle and value == 0):
+            raise argparse.ArgumentTypeError(f"{name} = {text!r} must be finite and {'>= 0' if angle else '> 0'}")
+        return value
+
+    return convert
+
+
+def _grid(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
+    if not m or int(m[1]) < 1 or int(m[2]) < 1:
+        raise argparse.ArgumentTypeError(f"grid = {text!r} must be N_KxN_THETA with sizes >= 1, e.g. 5x5")
+    return int(m[1]), int(m[2])
+
+
+def _add_sweep_parser(sub) -> None:
+    sw = sub.add_parser(
+        "sweep", help="simulate a grid of spring designs (vmapped, sharded, resumable)",
+        description="Simulate every design of a uniform grid over spring stiffness K and residual preload "
+                    "theta_r (seed: 5x5 over K in [0.1, 0.5] N m/rad, theta_r in [0.5, 2.5]pi), optionally "
+                    "crossed with values of one more parameter (--vary). Designs run in vmapped chunks "
+                    "sharded over every JAX device; each finished chunk is saved to OUT/chunks at once, so "
+                    "an interrupted sweep (Ctrl-C) continues with --resume. At the end OUT holds "
+                    "results.npz (designs, indices, status, parameters, config, version) and indices.csv. "
+                    "Several CPU devices: XLA_FLAGS=--xla_force_host_platform_device_count=N.",
+        epilog="Exit codes: 0 done (designs that failed are listed, not fatal), 2 invalid input, "
+               "130 interrupted (finished chunks kept). Example: jaxarray sweep --system rigid --grid 5x5 "
+               "--out sweeps/rigid; then jaxarray plot sweeps/rigid",
+    )
+    sw.add_argument("--grid", type=_grid, default=(5, 5), metavar="NKxNT",
+                    help="grid size: N_K stiffness values x N_THETA preload values (default: 5x5)")
+    sw.add_argument("--stiffness-range", type=_range("stiffness"), nargs=2, default=(0.1, 0.5),
+                    metavar=("LO", "HI"), help="stiffness K range [N m/rad], > 0 (default: 0.1 0.5)")
+    sw.add_argument("--preload-range", type=_range("residual_preload", angle=True), nargs=2,
+                    default=(0.5 * math.pi, 2.5 * math.pi), metavar=("LO", "HI"),
+                    help="residual preload theta_r range [rad], >= 0, radians or multiples of pi "
+                         "(default: 0.5pi 2.5pi)")
+    sw.add_argument("--vary", metavar="NAME=V1,V2,...",
+                    help="also cross every design with these values of one parameter (a field of "
+                         "`jaxarray params`, SI unit), e.g. --vary friction=0,0.1,0.2 (no surface plots then)")
+    _add_model_options(sw)
+    sw.add_argument("--out", required=True, metavar="DIR", help="output folder (created; must not hold "
+                    "another sweep unless --resume is given)")
+    sw.add_argument("--resume", action="store_true",
+                    help="continue the sweep stored in DIR: finished chunks are loaded, not recomputed "
+                         "(the options must be the same as the first time)")
+    sw.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                    help="designs per compiled call (rounded up to a multiple of the device count; "
+                         "default 25 per device); bounds memory, sets the checkpoint granularity")
+    series = sw.add_mutually_exclusive_group()
+    series.add_argument("--series", dest="series", action="store_const", const=True, default=None,
+                        help="keep every design's time series (for the series figures; ~0.5 MB per design "
+                             "for 8 s); default: kept when there are at most 100 designs")
+    series.add_argument("--no-series", dest="series", action="store_const", const=False,
+                        help="keep only the indices")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_plot_parser(sub) -> None:
+    pl = sub.add_parser(
+        "plot", help="draw a sweep's response surfaces and time series",
+        description="Draw the figures of one or more sweep folders: response surfaces of latch time, "
+                    "stabilization time, peak contact force, impulse sum and peak lock torque over "
+                    "(K, theta_r) (seed Figs 10, 14, 16 analogs) and, where the sweep kept time series, "
+                    "contact force, lock torque and cable-loop torque for the grid's preloads at K = 0.1 "
+                    "and 0.2 (Figs 12, 13, 15 analogs). Two or more folders over the same grid also get "
+                    "comparison figures (one line per K, one style per system).",
+    )
+    pl.add_argument("dirs", nargs="+", metavar="DIR", help="sweep folder(s) written by `jaxarray sweep`")
+    pl.add_argument("--out", metavar="FIGDIR", default=None,
+                    help="folder for the figures (default: DIR/figures for each sweep; comparison "
+                         "figures go to the first DIR's figures folder)")
+    pl.add_argument("--format", default="png", metavar="EXT",
+                    help="figure format: png, pdf, svg, ... (default: %(default)s)")
+    pl.add_argument("--stiffness", type=float, nargs="+", default=[0.1, 0.2], metavar="K",
+                    help="stiffness values for the series figures (nearest grid values; default: 0.1 0.2)")
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import SweepMismatchError, describe_progress, design_grid, expand, sweep
+
+    try:
+        config = Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
+                        output_interval=args.output_interval)
+        params, overrides = parse_set(args.overrides)
+        designs = design_grid(tuple(args.stiffness_range), tuple(args.preload_range), args.grid)
+        grid_shape = tuple(args.grid)
+        vary = None
+        if args.vary:
+            name, sep, raw = args.vary.partition("=")
+            name = name.strip().replace("-", "_")
+            if not sep:
+                raise ValueError(f"--vary {args.vary!r} must have the form NAME=V1,V2,...")
+            if name in ("stiffness", "residual_preload"):
+                raise ValueError(f"--vary {name}: use --grid and the range options for the design variables")
+            if name not in PARAM_UNITS:
+                raise ValueError(f"--vary {name} = {raw!r}: unknown parameter (see `jaxarray params`)")
+            if isinstance(getattr(params, name), tuple):
+                raise ValueError(f"--vary {name}: vector parameters cannot be varied from the command line")
+            values = [parse_angle(v, name) for v in raw.split(",") if v.strip()]
+            if not values:
+                raise ValueError(f"--vary {name} = {raw!r}: no values given")
+            designs, params = expand(designs, params, name, values)
+            vary, grid_shape = (name, values), None
+        n = int(designs.stiffness.shape[0])
+        validate_params(params, n_hinges=config.n_panels)
+        validate_design(designs)
+        if args.chunk_size is not None and args.chunk_size < 1:
+            raise ValueError(f"chunk_size = {args.chunk_size} must be >= 1")
+        keep_series = args.series if args.series is not None else n <= 100
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+    start = time.perf_counter()
+    try:
+        result = sweep(params, designs, config, out=args.out, resume=args.resume, chunk_size=args.chunk_size,
+                       series=keep_series, progress=not args.quiet, grid_shape=grid_shape)
+    except SweepMismatchError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"error: cannot write {e.filename or args.out}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        try:
+            p = describe_progress(args.out)
+            kept = f"{p['done']} of {p['total']} chunks are saved in {args.out}"
+        except OSError:
+            kept = "nothing was saved"
+        print(f"\ninterrupted: {kept}; rerun the same command with --resume to finish", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - start
+    _print_sweep_summary(result, args, vary, wall)
+    return 0
+
+
+def _print_sweep_summary(result, args, vary, wall: float) -> None:
+    from .results import INDEX_NAMES, INDEX_UNITS
+
+    n = len(result)
+    failed = int(result.failed.sum())
+    print(f"jaxarray sweep: {result.config.system} panels, {result.config.joints} joints, {n} designs "
+          f"({'x'.join(map(str, args.grid))} grid" + (f" x {len(vary[1])} values of {vary[0]}" if vary else "")
+          + f"), t_end = {result.config.t_end:g} s; wall time {wall:.1f} s (incl. any compile)")
+    for name in INDEX_NAMES:
+        v = result.indices[name]
+        ok = np.isfinite(v)
+        rng = f"{np.min(v[ok]):.4g} .. {np.max(v[ok]):.4g} {INDEX_UNITS[name]}" if ok.any() else "none"
+        print(f"  {name:<20} {rng}  ({int(ok.sum())} of {n} designs)")
+    print(f"  failed (diverged): {failed}" + (" — " + ", ".join(
+        f"design {i} (K = {result.designs['stiffness'][i]:g}, θ_r = "
+        f"{result.designs['residual_preload'][i] / math.pi:.3g}π) at t = {result.failure_time[i]:.4g} s"
+        for i in np.flatnonzero(result.failed)[:10]) if failed else ""))
+    print(f"saved {args.out}/results.npz and {args.out}/indices.csv")
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .plots import plot_response_surfaces, plot_series_by_preload, plot_system_comparison, supported_formats
+    from .results import load_sweep
+
+    fmt = args.format.lower().lstrip(".")
+    if fmt not in supported_formats():
+        print(f"error: --format {args.format!r}: unknown figure format (use one of "
+              f"{', '.join(sorted(supported_formats()))})", file=sys.stderr)
+        return 2
+    results = {}
+    for d in args.dirs:
+        try:
+            results[d] = load_sweep(d)
+        except (OSError, ValueError, KeyError) as e:
+            print(f"error: {d} is not a finished sweep folder ({e}); run `jaxarray sweep --out {d}` "
+                  "(with --resume if it was interrupted)", file=sys.stderr)
+            return 2
+    written = []
+    for d, r in results.items():
+        fig_dir = Path(args.out) if args.out else Path(d) / "figures"
+        if r.grid_shape is not None:
+            written += plot_response_surfaces(r, fig_dir, formats=(fmt,))
+        else:
+            print(f"note: {d} is not a (K, theta_r) grid; no response surfaces", file=sys.stderr)
+        if r.series is not None:
+            written += plot_series_by_preload(r, fig_dir, stiffness=tuple(args.stiffness), formats=(fmt,))
+    if len(results) > 1:
+        fig_dir = Path(args.out) if args.out else Path(args.dirs[0]) / "figures"
+        labels = {}
+        for d, r in results.items():
+            label = f"{r.config.system}/{r.config.joints}"
+            labels[label if label not in labels else d] = r
+        shapes = {r.grid_shape for r in results.values()}
+        if len(shapes) == 1 and None not in shapes:
+            written += plot_system_comparison(labels, fig_dir, formats=(fmt,))
+        else:
+            print("note: the sweeps are not over the same grid; no comparison figures", file=sys.stderr)
+    for path in written:
+        print(path)
+    return 0
 
 
 def _fmt(value: float | None, unit: str, spec: str = ".6g") -> str:
@@ -388,6 +606,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "params":
             return _cmd_params(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
+        if args.command == "plot":
+            return _cmd_plot(args)
         return _cmd_simulate(args)
     except BrokenPipeError:  # e.g. `jaxarray params | head`
         import os

@@ -28,6 +28,7 @@ import hashlib
 import json
 import math
 import os
+import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -132,6 +133,11 @@ def _kernel(config: Config, batched: tuple[str, ...], series: bool, devices: tup
     return jax.jit(fn)
 
 
+def _tick(bar, stop: threading.Event, every: float = 1.0) -> None:
+    while not stop.wait(every):
+        bar.refresh()
+
+
 def _fingerprint(designs: dict[str, np.ndarray], params: Params, config: Config, series: bool) -> str:
     h = hashlib.sha256()
     h.update(json.dumps({"config": dataclasses.asdict(config), "series": series,
@@ -232,6 +238,9 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
                desc=f"sweep {config.system}/{config.joints} ({n} designs, {chunk_size}/chunk, {nd} device(s))")
     failed = sum(int(np.sum(c["status"] & 1 != 0)) for c in store.values())
     start = time.perf_counter()
+    ticking = threading.Event()
+    if not bar.disable:  # keep the elapsed time moving while a chunk runs (chunks take minutes)
+        threading.Thread(target=_tick, args=(bar, ticking), daemon=True).start()
     try:
         for k in range(n_chunks):
             if k in store:
@@ -253,6 +262,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
             if on_chunk is not None:
                 on_chunk(k, n_chunks)
     finally:
+        ticking.set()
         bar.close()
     wall = time.perf_counter() - start
 

@@ -1,0 +1,290 @@
+"""Design sweeps: equal to separate runs on 1 and 2 devices, resumable, failures recorded, files round-trip.
+
+The case latches within 1.2 s (lock angles 0.1 pi, 0.2 pi; impulse window 0.2 s) so that every
+index exists for most designs while the runs stay short.
+
+Within one compiled program the designs of a batch are independent and results are bitwise
+reproducible (test_designs_do_not_interact_in_a_batch). Across programs (batched vs unbatched,
+other batch sizes, other device counts) XLA sums in other orders, so results agree to round-off
+as amplified by the dynamics:
+- latch and stabilization times agree to 1e-10 everywhere;
+- with ideal joints, F_max and the impulse sum are a peak and an integral of Lagrange multipliers,
+  whose round-off error is scaled by the conditioning of the index-3 iteration matrix, and the lock
+  torque peaks at the latch impact: MULTIPLIER_RTOL (measured: F_max 2e-7, impulse 1.4e-10, lock
+  torque 1.4e-10 flexible, 1e-11 rigid);
+- with clearance joints the impact peaks (F_max, impulse, lock torque) are chaotic: a relative
+  change of 1e-14 in K moves F_max by ~1e-4 (test_peaks_are_roundoff_sensitive): CHAOS_RTOL.
+"""
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxarray as ja
+from jaxarray.cli import main
+from jaxarray.results import INDEX_NAMES, load_sweep
+from jaxarray.sweep import SweepMismatchError, batched_fields, design_grid, expand, sweep
+
+ROOT = Path(__file__).parent.parent
+PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2)
+DESIGNS = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))
+CONFIGS = {s: ja.Config(system=s, t_end=1.2) for s in ("rigid", "flexible")}
+IDEAL = {s: ja.Config(system=s, joints="ideal", t_end=1.2) for s in ("rigid", "flexible")}
+CHAOS_RTOL = 2e-3
+MULTIPLIER_RTOL = 1e-6
+SMOOTH = ("latch_time", "stabilization_time")
+CLI_CASE = ["--grid", "2x2", "--stiffness-range", "0.3", "0.5", "--preload-range", "1.5pi", "2.5pi",
+            "--t-end", "1.2", "--set", "lock_angle=0.1pi,0.2pi", "--set", "impulse_window=0.2",
+            "--chunk-size", "2", "--no-series", "--quiet"]
+
+_WORKER = textwrap.dedent("""
+    import os, sys
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    import jax, math, numpy as np
+    jax.config.update("jax_compilation_cache_dir", sys.argv[2])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    import jaxarray as ja
+    from jaxarray.sweep import design_grid, sweep
+    assert len(jax.devices()) == 2
+    params = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2)
+    designs = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))
+    out = {}
+    for system in ("rigid", "flexible"):
+        for joints in ("clearance", "ideal"):
+            config = ja.Config(system=system, joints=joints, t_end=1.2)
+            r = sweep(params, designs, config, chunk_size=4, progress=False)
+            assert r.meta["n_devices"] == 2
+            for k, v in r.indices.items():
+                out[f"{system}_{joints}_{k}"] = v
+            out[f"{system}_{joints}_status"] = r.status
+    np.savez(sys.argv[1], **out)
+""")
+
+
+def _cache_dir() -> str:
+    return os.environ.get("JAXARRAY_TEST_CACHE", str(ROOT / ".jax_cache"))
+
+
+@pytest.fixture(scope="module")
+def two_devices(tmp_path_factory):
+    """Indices of both systems from a sweep sharded over 2 forced host devices (a subprocess)."""
+    path = tmp_path_factory.mktemp("two") / "two.npz"
+    proc = subprocess.run([sys.executable, "-c", _WORKER, str(path), _cache_dir()], capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+@pytest.fixture(scope="module")
+def rigid_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rigid") / "sweep"
+    return out, sweep(PARAMS, DESIGNS, CONFIGS["rigid"], out=out, chunk_size=2, progress=False, grid_shape=(2, 2))
+
+
+def _assert_same(a: np.ndarray, b: np.ndarray, rtol: float = 1e-10, name: str = ""):
+    assert np.array_equal(np.isnan(a), np.isnan(b)), name
+    ok = ~np.isnan(a)
+    np.testing.assert_allclose(a[ok], b[ok], rtol=rtol, atol=1e-12, err_msg=name)
+
+
+def _assert_indices(a: dict, b: dict, joints: str, rows=slice(None)):
+    for name in INDEX_NAMES:
+        if name in SMOOTH:
+            rtol = 1e-10
+        elif joints == "ideal":
+            rtol = MULTIPLIER_RTOL
+        else:
+            rtol = CHAOS_RTOL
+        _assert_same(np.asarray(a[name])[rows], np.asarray(b[name])[rows], rtol=rtol, name=name)
+
+
+def _separate_runs(params: ja.Params, config: ja.Config) -> dict:
+    out = {name: [] for name in INDEX_NAMES}
+    for i in range(4):
+        design = ja.Design(float(DESIGNS.stiffness[i]), float(DESIGNS.residual_preload[i]))
+        ind = ja.compute_indices(ja.simulate(params, design, config), params)
+        for name in INDEX_NAMES:
+            out[name].append(float(getattr(ind, name)))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def test_grid_order_and_expand():
+    d = design_grid((0.1, 0.5), (0.5 * math.pi, 2.5 * math.pi), (3, 2))
+    np.testing.assert_allclose(d.stiffness, [0.1, 0.1, 0.3, 0.3, 0.5, 0.5])
+    np.testing.assert_allclose(d.residual_preload / math.pi, [0.5, 2.5] * 3)
+    d2, p2 = expand(d, ja.Params(), "friction", [0.0, 0.2])
+    assert d2.stiffness.shape == (12,) and batched_fields(p2, 12) == ["friction"]
+    np.testing.assert_allclose(d2.stiffness[:4], [0.1, 0.1, 0.1, 0.1])
+    np.testing.assert_allclose(p2.friction[:4], [0.0, 0.2, 0.0, 0.2])
+
+
+def test_invalid_input_is_rejected_before_compiling(tmp_path):
+    with pytest.raises(ja.InvalidParameterError, match="friction"):
+        sweep(PARAMS.replace(friction=np.array([0.1, -1.0, 0.1, 0.1])), DESIGNS, CONFIGS["rigid"])
+    with pytest.raises(ja.InvalidParameterError, match="3 per-design values"):
+        sweep(PARAMS.replace(friction=np.array([0.1, 0.1, 0.1])), DESIGNS, CONFIGS["rigid"])
+    with pytest.raises(ja.InvalidParameterError, match="stiffness"):
+        sweep(PARAMS, ja.Design(np.array([0.1, -0.2]), np.array([1.0, 1.0])), CONFIGS["rigid"])
+    with pytest.raises(ja.InvalidParameterError, match="grid_shape"):
+        sweep(PARAMS, DESIGNS, CONFIGS["rigid"], grid_shape=(3, 3))
+
+
+def test_sweep_equals_separate_simulate_calls(rigid_sweep):
+    _, result = rigid_sweep
+    _assert_indices(result.indices, _separate_runs(PARAMS, CONFIGS["rigid"]), "clearance")
+    assert np.isfinite(result.indices["latch_time"]).sum() >= 3  # the case exercises real indices
+
+
+@pytest.mark.parametrize("system", ["rigid", "flexible"])
+def test_ideal_joint_sweep_equals_separate_runs_and_two_devices(two_devices, system):
+    one = sweep(PARAMS, DESIGNS, IDEAL[system], chunk_size=4, progress=False)
+    assert np.isfinite(one.indices["max_contact_force"]).all()
+    _assert_indices(one.indices, _separate_runs(PARAMS, IDEAL[system]), "ideal")
+    two = {name: two_devices[f"{system}_ideal_{name}"] for name in INDEX_NAMES}
+    _assert_indices(two, one.indices, "ideal")
+    np.testing.assert_array_equal(two_devices[f"{system}_ideal_status"], one.status)
+
+
+@pytest.mark.parametrize("system", ["rigid", "flexible"])
+def test_clearance_sweep_on_two_devices_matches_one(two_devices, rigid_sweep, system):
+    """The flexible case also guards against the batched-LAPACK deadlock on several host devices."""
+    one = rigid_sweep[1] if system == "rigid" else sweep(PARAMS, DESIGNS, CONFIGS["flexible"], chunk_size=4,
+                                                           progress=False)
+    two = {name: two_devices[f"{system}_clearance_{name}"] for name in INDEX_NAMES}
+    _assert_indices(two, one.indices, "clearance")
+    np.testing.assert_array_equal(two_devices[f"{system}_clearance_status"], one.status)
+
+
+@pytest.mark.parametrize("joints", ["clearance", "ideal"])
+def test_peaks_are_roundoff_sensitive(joints):
+    """Why CHAOS_RTOL and MULTIPLIER_RTOL: a 1e-14 relative change of K moves F_max far above 1e-10."""
+    config = CONFIGS["rigid"] if joints == "clearance" else IDEAL["rigid"]
+    bound = CHAOS_RTOL if joints == "clearance" else MULTIPLIER_RTOL
+    f = [float(ja.compute_indices(ja.simulate(PARAMS, ja.Design(0.3 * (1 + e), 1.5 * math.pi), config),
+                                  PARAMS).max_contact_force) for e in (0.0, 1e-14)]
+    assert 1e-9 < abs(f[1] / f[0] - 1) < bound
+
+
+def test_designs_do_not_interact_in_a_batch(rigid_sweep):
+    """The same program on the designs in reverse order gives bitwise the same per-design results."""
+    rev = ja.Design(DESIGNS.stiffness[::-1].copy(), DESIGNS.residual_preload[::-1].copy())
+    back = sweep(PARAMS, rev, CONFIGS["rigid"], chunk_size=2, progress=False)
+    for name in INDEX_NAMES:
+        _assert_same(back.indices[name][::-1], rigid_sweep[1].indices[name], rtol=0)
+
+
+def test_interrupted_sweep_resumes_without_loss_or_duplication(tmp_path, rigid_sweep):
+    out = tmp_path / "sweep"
+
+    def stop_after_first(k, n):
+        if k == 0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep(PARAMS, DESIGNS, CONFIGS["rigid"], out=out, chunk_size=2, progress=False, on_chunk=stop_after_first)
+    assert sorted(p.name for p in (out / "chunks").iterdir()) == ["chunk_00000.npz"]
+    assert not (out / "results.npz").exists()
+
+    computed = []
+    resumed = sweep(PARAMS, DESIGNS, CONFIGS["rigid"], out=out, resume=True, progress=False,
+                    on_chunk=lambda k, n: computed.append(k))
+    assert computed == [1]
+    full = rigid_sweep[1]
+    assert len(resumed) == 4
+    for name in INDEX_NAMES:
+        _assert_same(resumed.indices[name], full.indices[name], rtol=0)  # the same program: bitwise
+    np.testing.assert_array_equal(resumed.designs["stiffness"], DESIGNS.stiffness)
+    assert len(load_sweep(out)) == 4
+
+
+def test_a_folder_holding_another_sweep_is_refused(rigid_sweep):
+    out, _ = rigid_sweep
+    with pytest.raises(SweepMismatchError, match="already holds a sweep"):
+        sweep(PARAMS, DESIGNS, CONFIGS["rigid"], out=out, chunk_size=2, progress=False)
+    with pytest.raises(SweepMismatchError, match="different sweep"):
+        sweep(PARAMS.replace(friction=0.2), DESIGNS, CONFIGS["rigid"], out=out, resume=True, progress=False)
+
+
+def test_a_failed_design_is_recorded_and_the_others_kept(rigid_sweep):
+    """friction = 50 makes Newton fail within milliseconds; the other designs are unaffected."""
+    friction = np.array([0.1, 50.0, 0.1, 0.1])
+    r = sweep(PARAMS.replace(friction=friction), DESIGNS, CONFIGS["rigid"], chunk_size=4, progress=False)
+    assert r.failed.tolist() == [False, True, False, False]
+    assert 0 < r.failure_time[1] < 0.1 and np.isnan(r.failure_time[[0, 2, 3]]).all()
+    assert all(np.isnan(r.indices[name][1]) for name in INDEX_NAMES)
+    _assert_indices(r.indices, rigid_sweep[1].indices, "clearance", rows=[0, 2, 3])
+    assert "diverged" in r.rows()[1]["status_text"]
+
+
+def test_results_file_and_csv_round_trip(rigid_sweep):
+    out, result = rigid_sweep
+    back = load_sweep(out / "results.npz")
+    for name in INDEX_NAMES:
+        _assert_same(back.indices[name], result.indices[name], rtol=0)
+    np.testing.assert_array_equal(back.status, result.status)
+    np.testing.assert_array_equal(back.designs["residual_preload"], DESIGNS.residual_preload)
+    assert back.config == CONFIGS["rigid"] and back.grid_shape == (2, 2)
+    assert back.params.as_dict() == PARAMS.as_dict()
+    with np.load(out / "results.npz") as data:
+        meta = json.loads(str(data["meta"]))
+    assert meta["version"] == ja.__version__ and meta["units"]["max_contact_force"] == "N"
+    with open(out / "indices.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4
+    for row, f in zip(rows, result.indices["max_contact_force"], strict=True):
+        assert float(row["max_contact_force [N]"]) == pytest.approx(f, rel=1e-15)
+
+
+def test_cli_sweep_then_plot(tmp_path, rigid_sweep, capsys):
+    out = tmp_path / "cli"
+    assert main(["sweep", "--system", "rigid", *CLI_CASE, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "4 designs" in text and "results.npz" in text
+    back = load_sweep(out)
+    for name in INDEX_NAMES:
+        _assert_same(back.indices[name], rigid_sweep[1].indices[name], rtol=0)
+    assert main(["plot", str(out)]) == 0
+    figures = {p.name for p in (out / "figures").iterdir()}
+    assert {"surfaces.png", "surface_latch_time.png", "surface_max_contact_force.png"} <= figures
+    assert main(["sweep", "--system", "rigid", *CLI_CASE, "--out", str(out)]) == 2
+    assert "already holds a sweep" in capsys.readouterr().err
+
+
+def test_cli_sweep_rejects_bad_options(tmp_path, capsys):
+    assert main(["sweep", "--grid", "5by5", "--out", str(tmp_path / "a")]) == 2
+    assert "grid" in capsys.readouterr().err
+    assert main(["sweep", "--vary", "nonsense=1,2", "--out", str(tmp_path / "b")]) == 2
+    assert "unknown parameter" in capsys.readouterr().err
+    assert main(["sweep", "--stiffness-range", "0.1", "-1", "--out", str(tmp_path / "c")]) == 2
+    assert not (tmp_path / "a").exists()
+
+
+def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep):
+    out = tmp_path / "sigint"
+    args = [sys.executable, "-c", "import sys, jax; jax.config.update('jax_compilation_cache_dir', sys.argv[1]); "
+            "jax.config.update('jax_persistent_cache_min_compile_time_secs', 1.0); from jaxarray.cli import main; "
+            "sys.exit(main(sys.argv[2:]))", _cache_dir(), "sweep", "--system", "rigid", *CLI_CASE,
+            "--chunk-size", "1", "--out", str(out)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (out / "chunks" / "chunk_00000.npz").exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted" in err and "--resume" in err
+    stored = sorted(p.name for p in (out / "chunks").iterdir() if p.suffix == ".npz")
+    assert 1 <= len(stored) < 4 and not (out / "results.npz").exists()
+    assert main(["sweep", "--system", "rigid", *CLI_CASE, "--chunk-size", "1", "--out", str(out), "--resume"]) == 0
+    _assert_indices(load_sweep(out).indices, rigid_sweep[1].indices, "clearance")
