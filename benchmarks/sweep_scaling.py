@@ -1,4 +1,4 @@
-"""Scaling of the design sweep (`jaxarray.sweep.sweep`): per-design cost against the batch size, the
+"""Scaling of the design sweep (`jaxarray.sweeps.sweep`): per-design cost against the batch size, the
 vmapped sweep against a Python loop of single jitted runs, and one against two forced host devices,
 for both systems with clearance joints (no timed unit tests: this script).
 
@@ -74,7 +74,7 @@ def _designs(n: int):
     import numpy as np
 
     import jaxarray as ja
-    from jaxarray.sweep import design_grid
+    from jaxarray.sweeps import design_grid
 
     r = math.isqrt(n)
     if r * r == n and n > 1:
@@ -107,7 +107,7 @@ def bench_sweep(system: str, t_end: float, n: int, full_t_end: float, devices=No
     import numpy as np
 
     import jaxarray as ja
-    from jaxarray.sweep import sweep
+    from jaxarray.sweeps import sweep
 
     config = _config(system, t_end)
     params = ja.Params()

@@ -23,22 +23,26 @@ import numpy as np
 import jaxarray as ja
 from jaxarray.plots import plot_response_surfaces, plot_series_by_preload, plot_system_comparison
 from jaxarray.results import SweepResult, jsonable
-from jaxarray.sweep import design_grid, sweep
+from jaxarray.sweeps import design_grid, sweep
 
 SYSTEMS = ("flexible", "rigid")
-#: Assumed values each finding may hinge on, probed at these multiples of the default
-#: (free play is probed at absolute values since its default is 0).
+#: Assumed values (MODEL.md §2) each finding may hinge on, probed at FACTORS times the default or
+#: at the ABSOLUTE values; and the systems each finding needs.
 PROBES = {
     1: ("ccl_stiffness", "friction"),
-    2: ("latch_damping", "latch_stiffness"),
+    2: ("latch_damping",),
     3: ("ccl_stiffness", "ccl_damping"),
     4: ("latch_stiffness", "latch_damping"),
     5: ("ccl_stiffness", "friction"),
     6: ("latch_damping", "panel_damping"),
-    7: ("restitution", "latch_damping"),
+    7: ("panel_damping", "latch_damping"),
 }
+NEEDS = {1: SYSTEMS, 2: ("rigid",), 3: ("rigid",), 4: SYSTEMS, 5: SYSTEMS, 6: SYSTEMS, 7: SYSTEMS}
+#: Parameters of the flexible panels only: the rigid system's probe is its default sub-grid.
+FLEXIBLE_ONLY = ("panel_damping", "panel_modulus")
 FACTORS = (0.2, 5.0)
-ABSOLUTE = {"restitution": (0.5, 1.0), "latch_free_play": (0.005, 0.02), "friction": (0.0, 0.3)}
+ABSOLUTE = {"restitution": (0.5, 1.0), "latch_free_play": (0.005, 0.02), "friction": (0.0, 0.3),
+            "panel_damping": (1e-4, 1e-5)}
 
 
 def _rank(x: np.ndarray) -> np.ndarray:
@@ -85,7 +89,7 @@ def ccl_unsettled(r: SweepResult) -> np.ndarray:
 
 def check(finding: int, res: dict[str, SweepResult]) -> dict:
     """Criterion and numbers of one finding for sweeps ``res`` (by system) over one grid."""
-    f, r = res["flexible"], res["rigid"]
+    f, r = res.get("flexible"), res.get("rigid")
     if finding == 1:
         nums = {s: {"decreasing_pairs": monotone_fraction(res[s].grid("latch_time"), True),
                     "first_step_drop_s": float(np.nanmean(-np.diff(res[s].grid("latch_time"), axis=1)[:, 0])),
@@ -128,7 +132,8 @@ def check(finding: int, res: dict[str, SweepResult]) -> dict:
         holds = nums["fraction_flexible_earlier"] == 1.0
         rule = "T_l(flexible) < T_l(rigid) for every design"
     elif finding == 6:
-        q = f.indices["stabilization_time"] / r.indices["stabilization_time"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = f.indices["stabilization_time"] / r.indices["stabilization_time"]
         q = q[np.isfinite(q)]
         nums = {"median_ratio": float(np.median(q)) if q.size else float("nan"),
                 "min_ratio": float(np.min(q)) if q.size else float("nan"),
@@ -163,10 +168,10 @@ TEXT = {
 
 
 def run_sweeps(out: Path, params: ja.Params, grid: tuple[int, int], t_end: float, series: bool,
-               tag: str) -> dict[str, SweepResult]:
+               tag: str, systems=SYSTEMS) -> dict[str, SweepResult]:
     designs = design_grid(shape=grid)
     res = {}
-    for system in SYSTEMS:
+    for system in systems:
         config = ja.Config(system=system, t_end=t_end)
         res[system] = sweep(params, designs, config, out=out / f"{tag}_{system}", resume=True, series=series,
                             grid_shape=grid)
@@ -214,9 +219,12 @@ def main(argv=None) -> int:
                 if base is not None:
                     rows.append({"value": float(np.asarray(getattr(params, name))), "default": True,
                                  **_summary(check(k, base))})
+                systems = [s for s in NEEDS[k] if base is None or not (s == "rigid" and name in FLEXIBLE_ONLY)]
                 for value in probe_values(name):
                     res = run_sweeps(out / "probes", params.replace(**{name: value}), sub, args.t_end,
-                                     k == 3, f"{name}={value:g}")
+                                     k == 3, f"{name}={value:g}", systems)
+                    if base is not None:
+                        res = {s: res.get(s, base[s]) for s in NEEDS[k]}
                     rows.append({"value": value, "default": False, **_summary(check(k, res))})
                 report["probes"].append({"finding": k, "parameter": name, "rows": rows})
 

@@ -341,7 +341,7 @@ def _add_plot_parser(sub) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import SweepMismatchError, describe_progress, design_grid, expand, sweep
+    from .sweeps import SweepMismatchError, describe_progress, design_grid, expand, sweep
 
     try:
         config = Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,

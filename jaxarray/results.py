@@ -128,7 +128,7 @@ def load_run(path: str | os.PathLike) -> dict[str, Any]:
 
 @dataclasses.dataclass
 class SweepResult:
-    """The outcome of :func:`jaxarray.sweep.sweep` (numpy arrays; N designs).
+    """The outcome of :func:`jaxarray.sweeps.sweep` (numpy arrays; N designs).
 
     designs: ``stiffness`` [N m/rad] and ``residual_preload`` [rad], (N,) each. varied: per-design
     values of other Params fields. indices: :data:`INDEX_NAMES` -> (N,) (NaN: does not exist; see

@@ -1,4 +1,4 @@
-"""Design sweeps: ``simulate`` + ``compute_indices`` vmapped in chunks, sharded over every JAX device.
+"""Design sweeps (``jaxarray.sweep``): ``simulate`` + indices vmapped in chunks, sharded over JAX devices.
 
 A sweep evaluates N designs (any mix of (K, theta_r) and per-design values of any
 :class:`~jaxarray.Params` field) in chunks of a fixed size, so one program is compiled per
