@@ -272,7 +272,10 @@ def test_cli_sweep_rejects_bad_options(tmp_path, capsys):
 
 def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep):
     out = tmp_path / "sigint"
-    args = [sys.executable, "-c", "import sys, jax; jax.config.update('jax_compilation_cache_dir', sys.argv[1]); "
+    # A shell starting the suite in the background ignores SIGINT, and children inherit that; a user's
+    # terminal delivers it, so the child restores Python's handler first.
+    args = [sys.executable, "-c", "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "import sys, jax; jax.config.update('jax_compilation_cache_dir', sys.argv[1]); "
             "jax.config.update('jax_persistent_cache_min_compile_time_secs', 1.0); from jaxarray.cli import main; "
             "sys.exit(main(sys.argv[2:]))", _cache_dir(), "sweep", "--system", "rigid", *CLI_CASE,
             "--chunk-size", "1", "--out", str(out)]
