@@ -22,7 +22,7 @@ import numpy as np
 
 import jaxarray as ja
 from jaxarray.plots import plot_response_surfaces, plot_series_by_preload, plot_system_comparison
-from jaxarray.results import SweepResult, jsonable
+from jaxarray.results import PER_DESIGN_NAMES, SweepResult, jsonable
 from jaxarray.sweeps import design_grid, sweep
 
 SYSTEMS = ("flexible", "rigid")
@@ -245,9 +245,8 @@ def _subgrid(r: SweepResult, grid, sub) -> SweepResult:
     series = None
     if r.series is not None:
         series = {"t": r.series["t"]} | {k: v[idx] for k, v in r.series.items() if k != "t"}
-    return SweepResult(designs=pick(r.designs), varied=pick(r.varied), indices=pick(r.indices), status=r.status[idx],
-                       failure_time=r.failure_time[idx], hinge_latch_time=r.hinge_latch_time[idx],
-                       newton_iterations=r.newton_iterations[idx], newton_correction=r.newton_correction[idx],
+    return SweepResult(designs=pick(r.designs), varied=pick(r.varied), indices=pick(r.indices),
+                       **{name: getattr(r, name)[idx] for name in PER_DESIGN_NAMES},
                        params=r.params, config=r.config, series=series, grid_shape=sub)
 
 

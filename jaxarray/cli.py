@@ -21,7 +21,7 @@ import numpy as np
 from . import __version__
 from .config import Config
 from .indices import compute_indices
-from .params import Design, Params, validate_design, validate_params
+from .params import Design, InvalidParameterError, Params, validate_design, validate_params
 from .results import jsonable, run_meta, save_run
 from .simulate import simulate
 
@@ -344,8 +344,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweeps import SweepMismatchError, describe_progress, design_grid, expand, sweep
 
     try:
-        config = Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
-                        output_interval=args.output_interval)
+        config = _config(args)
         params, overrides = parse_set(args.overrides)
         designs = design_grid(tuple(args.stiffness_range), tuple(args.preload_range), args.grid)
         grid_shape = tuple(args.grid)
@@ -366,21 +365,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 raise ValueError(f"--vary {name} = {raw!r}: no values given")
             designs, params = expand(designs, params, name, values)
             vary, grid_shape = (name, values), None
-        n = int(designs.stiffness.shape[0])
-        validate_params(params, n_hinges=config.n_panels)
-        validate_design(designs)
-        if args.chunk_size is not None and args.chunk_size < 1:
-            raise ValueError(f"chunk_size = {args.chunk_size} must be >= 1")
-        keep_series = args.series if args.series is not None else n <= 100
+        keep_series = args.series if args.series is not None else designs.stiffness.shape[0] <= 100
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
 
     start = time.perf_counter()
-    try:
+    try:  # sweep() validates every value (and the chunk size) before it compiles or writes anything
         result = sweep(params, designs, config, out=args.out, resume=args.resume, chunk_size=args.chunk_size,
                        series=keep_series, progress=not args.quiet, grid_shape=grid_shape)
-    except SweepMismatchError as e:
+    except (InvalidParameterError, SweepMismatchError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except OSError as e:
@@ -488,11 +482,16 @@ def _progress(enabled: bool):
                 bar_format="jaxarray: {desc} ({n_fmt}/{total_fmt}) [{elapsed}]")
 
 
+def _config(args: argparse.Namespace) -> Config:
+    """The Config of the model options shared by ``simulate`` and ``sweep``."""
+    return Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
+                  output_interval=args.output_interval)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     # Everything is validated before the first compile.
     try:
-        config = Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
-                        output_interval=args.output_interval)
+        config = _config(args)
         params, overrides = parse_set(args.overrides)
         design = Design(stiffness=args.stiffness, residual_preload=args.residual_preload)
         validate_params(params, n_hinges=config.n_panels)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .indices import FAILED, NOT_LATCHED, NOT_SETTLED, WINDOW_TRUNCATED
 from .results import INDEX_NAMES, INDEX_UNITS, SweepResult
 from .simulate import Result
 
@@ -128,8 +129,8 @@ _UNIT_TEXT = {"N m": "N·m", "N s": "N·s", "N m/rad": "N·m/rad"}
 _K_LABEL = "torsion spring stiffness K [N·m/rad]"
 _THETA_LABEL = "residual preload θ_r [π rad]"
 # Why an index has no value, most decisive status bit first: (bit, legend text, marker colour).
-_NAN_REASONS = ((1, "run failed", "red"), (2, "not latched", "black"), (4, "not settled", "tab:purple"),
-                (8, "impulse window truncated", "tab:brown"))
+_NAN_REASONS = ((FAILED, "run failed", "red"), (NOT_LATCHED, "not latched", "black"),
+                (NOT_SETTLED, "not settled", "tab:purple"), (WINDOW_TRUNCATED, "impulse window truncated", "tab:brown"))
 _LINESTYLES = ("-", "--", ":", "-.")
 
 
@@ -211,7 +212,7 @@ def _nan_reasons(result: SweepResult, name: str) -> list[tuple[str, str, np.ndar
     """For designs whose index ``name`` is NaN (or whose run failed): (reason, colour, mask over the designs)."""
     value = np.asarray(result.indices[name], float)
     status = np.asarray(result.status).astype(int)
-    left = ~np.isfinite(value) | ((status & 1) != 0)
+    left = ~np.isfinite(value) | ((status & FAILED) != 0)
     out = []
     for bit, text, colour in _NAN_REASONS:
         mask = left & ((status & bit) != 0)

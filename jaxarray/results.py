@@ -28,6 +28,7 @@ optionally ``series_t`` (n,) and ``series_<name>`` (N, n, ...) time series. ``me
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import json
@@ -39,23 +40,36 @@ from typing import Any
 import numpy as np
 
 from .config import Config
-from .indices import _MESSAGES, Indices, describe_status
+from .indices import _MESSAGES, FAILED, Indices, describe_status
 from .params import Design, Params
 from .simulate import Result
 
 __all__ = ["save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep", "load_sweep", "write_csv",
-           "INDEX_NAMES", "INDEX_UNITS", "SERIES_NAMES"]
+           "atomic_open", "INDEX_NAMES", "INDEX_UNITS", "SERIES_NAMES", "PER_DESIGN_NAMES"]
 
 #: The evaluation indices stored per design, in table order.
 INDEX_NAMES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
 INDEX_UNITS = {"latch_time": "s", "stabilization_time": "s", "max_contact_force": "N", "impulse_sum": "N s",
                "max_lock_torque": "N m"}
+#: Per-design run information a sweep stores besides the indices.
+PER_DESIGN_NAMES = ("status", "failure_time", "hinge_latch_time", "newton_iterations", "newton_correction")
 #: Time series a sweep can keep per design (``t`` is shared).
 SERIES_NAMES = ("t", "theta", "psi", "contact_force_peak", "impulse", "lock_torque", "ccl_torque", "energy")
 
 _SERIES = ("t", "psi", "phi", "contact_force", "contact_force_peak", "impulse", "lock_torque",
            "lock_torque_peak", "ccl_torque", "energy", "latch_time", "failed", "failure_time",
            "newton_correction")
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
+    """Write through a temporary file beside ``path`` that replaces ``path`` only when the block
+    completes, so an interrupted write never leaves a half-written file under the real name."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, mode, **kwargs) as fh:
+        yield fh
+    os.replace(tmp, path)
 
 
 def jsonable(value: Any) -> Any:
@@ -157,7 +171,7 @@ class SweepResult:
     @property
     def failed(self) -> np.ndarray:
         """True where the run diverged."""
-        return (self.status & 1) != 0
+        return (self.status & FAILED) != 0
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per design: design values, per-design parameters, indices, status and its reasons."""
@@ -208,15 +222,13 @@ def save_sweep(path: str | os.PathLike, result: SweepResult) -> Path:
     arrays: dict[str, np.ndarray] = {k: np.asarray(v) for k, v in result.designs.items()}
     arrays.update({f"param_{k}": np.asarray(v) for k, v in result.varied.items()})
     arrays.update({k: np.asarray(v) for k, v in result.indices.items()})
-    for name in ("status", "failure_time", "hinge_latch_time", "newton_iterations", "newton_correction"):
+    for name in PER_DESIGN_NAMES:
         arrays[name] = np.asarray(getattr(result, name))
     for name, v in (result.series or {}).items():
         arrays[f"series_{name}"] = np.asarray(v)
     arrays["meta"] = np.array(json.dumps(_sweep_meta(result), allow_nan=False))
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    with atomic_open(path) as fh:
         np.savez_compressed(fh, **arrays)
-    os.replace(tmp, path)
     return path
 
 
@@ -245,8 +257,7 @@ def load_sweep(path: str | os.PathLike) -> SweepResult:
     return SweepResult(
         designs={"stiffness": arrays["stiffness"], "residual_preload": arrays["residual_preload"]},
         varied=varied, indices={name: arrays[name] for name in INDEX_NAMES},
-        status=arrays["status"], failure_time=arrays["failure_time"], hinge_latch_time=arrays["hinge_latch_time"],
-        newton_iterations=arrays["newton_iterations"], newton_correction=arrays["newton_correction"],
+        **{name: arrays[name] for name in PER_DESIGN_NAMES},
         params=Params(**values), config=Config(**meta["config"]), series=series,
         grid_shape=tuple(meta["grid_shape"]) if meta.get("grid_shape") else None, meta=meta.get("run", {}),
     )
@@ -259,11 +270,9 @@ def write_csv(path: str | os.PathLike, result: SweepResult) -> Path:
     units = {"stiffness": "N m/rad", "residual_preload": "rad", "residual_preload_pi": "pi rad",
              "failure_time": "s", **INDEX_UNITS}
     header = list(rows[0])
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow([f"{h} [{units[h]}]" if h in units else h for h in header])
         for row in rows:
             w.writerow(["" if row[h] is None else row[h] for h in header])
-    os.replace(tmp, path)
     return path

@@ -40,9 +40,18 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import ArrayLike
 
 from .config import Config
-from .indices import compute_indices
+from .indices import FAILED, compute_indices
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params
-from .results import INDEX_NAMES, SERIES_NAMES, SweepResult, jsonable, save_sweep, write_csv
+from .results import (
+    INDEX_NAMES,
+    PER_DESIGN_NAMES,
+    SERIES_NAMES,
+    SweepResult,
+    atomic_open,
+    jsonable,
+    save_sweep,
+    write_csv,
+)
 from .simulate import _simulate
 
 __all__ = ["sweep", "design_grid", "expand", "batched_fields", "describe_progress", "SweepMismatchError"]
@@ -149,10 +158,8 @@ def _fingerprint(designs: dict[str, np.ndarray], params: Params, config: Config,
 
 
 def _atomic_savez(path: Path, **arrays) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    with atomic_open(path) as fh:
         np.savez(fh, **arrays)
-    os.replace(tmp, path)
 
 
 def _chunk_path(out: Path, k: int) -> Path:
@@ -236,18 +243,18 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
 
     bar = tqdm(total=n_chunks, initial=len(store), unit="chunk", disable=not progress or jax.process_index() != 0,
                desc=f"sweep {config.system}/{config.joints} ({n} designs, {chunk_size}/chunk, {nd} device(s))")
-    failed = sum(int(np.sum(c["status"] & 1 != 0)) for c in store.values())
+    failed = sum(int(np.sum((c["status"] & FAILED) != 0)) for c in store.values())
     start = time.perf_counter()
     ticking = threading.Event()
     if not bar.disable:  # keep the elapsed time moving while a chunk runs (chunks take minutes)
         threading.Thread(target=_tick, args=(bar, ticking), daemon=True).start()
+    shared = {f: getattr(params, f) for f in _SCALAR_NDIM if f not in batched}
     try:
         for k in range(n_chunks):
             if k in store:
                 continue
             lo, hi = k * chunk_size, min((k + 1) * chunk_size, n)
             idx = np.minimum(np.arange(lo, lo + chunk_size), n - 1)  # pad with the last design
-            shared = {f: getattr(params, f) for f in _SCALAR_NDIM if f not in batched}
             p = Params(**shared, **{f: _global(varied[f][idx], sharding) for f in batched})
             d = Design(stiffness=_global(design_arrays["stiffness"][idx], sharding),
                        residual_preload=_global(design_arrays["residual_preload"][idx], sharding))
@@ -256,7 +263,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
             store[k] = res
             if out_dir is not None and jax.process_index() == 0:
                 _atomic_savez(_chunk_path(out_dir, k), **res)
-            failed += int(np.sum(res["status"] & 1 != 0))
+            failed += int(np.sum((res["status"] & FAILED) != 0))
             bar.set_postfix(failed=failed)
             bar.update(1)
             if on_chunk is not None:
@@ -271,9 +278,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
     result = SweepResult(
         designs=design_arrays, varied=varied,
         indices={name: merged[name] for name in INDEX_NAMES},
-        status=merged["status"].astype(np.int32), failure_time=merged["failure_time"],
-        hinge_latch_time=merged["hinge_latch_time"], newton_iterations=merged["newton_iterations"],
-        newton_correction=merged["newton_correction"],
+        **{name: merged[name] for name in PER_DESIGN_NAMES},
         series=({"t": t} | {name: merged[name] for name in SERIES_NAMES if name != "t"}) if series else None,
         params=params, config=config, grid_shape=grid_shape,
         meta={"n_devices": nd, "chunk_size": chunk_size, "n_chunks": n_chunks, "wall_time_s": wall,
@@ -305,14 +310,13 @@ def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, c
 
     (out / "chunks").mkdir(parents=True, exist_ok=True)
     _atomic_savez(out / "designs.npz", **designs, **{f"param_{k}": v for k, v in varied.items()})
-    tmp = manifest.with_name("sweep.json.tmp")
-    tmp.write_text(json.dumps(jsonable({
-        "version": __version__, "fingerprint": fp, "n_designs": n, "chunk_size": chunk_size,
-        "series": series, "grid_shape": list(grid_shape) if grid_shape else None,
-        "config": dataclasses.asdict(config), "params": params.as_dict(),
-        "varied": sorted(varied),
-    }), indent=1))
-    os.replace(tmp, manifest)
+    with atomic_open(manifest, "w") as fh:
+        json.dump(jsonable({
+            "version": __version__, "fingerprint": fp, "n_designs": n, "chunk_size": chunk_size,
+            "series": series, "grid_shape": list(grid_shape) if grid_shape else None,
+            "config": dataclasses.asdict(config), "params": params.as_dict(),
+            "varied": sorted(varied),
+        }), fh, indent=1)
     return chunk_size
 
 
