@@ -45,7 +45,8 @@ from .params import Design, Params
 from .simulate import Result
 
 __all__ = ["save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep", "load_sweep", "write_csv",
-           "atomic_open", "INDEX_NAMES", "INDEX_UNITS", "SERIES_NAMES", "PER_DESIGN_NAMES"]
+           "atomic_open", "INDEX_NAMES", "INDEX_UNITS", "SERIES_NAMES", "PER_DESIGN_NAMES", "save_optimization",
+           "optimization_summary", "optimization_markdown"]
 
 #: The evaluation indices stored per design, in table order.
 INDEX_NAMES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
@@ -276,3 +277,211 @@ def write_csv(path: str | os.PathLike, result: SweepResult) -> Path:
         for row in rows:
             w.writerow(["" if row[h] is None else row[h] for h in header])
     return path
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Hierarchical optimization (jaxarray.optimize.hierarchical.Optimization)
+# ---------------------------------------------------------------------------------------------------------
+
+_X_NAMES = ("stiffness", "residual_preload_pi")
+_X_UNITS = {"stiffness": "N m/rad", "residual_preload_pi": "pi rad"}
+
+
+def _csv(path: Path, header: list[str], rows: list[list[Any]]) -> Path:
+    with atomic_open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for row in rows:
+            w.writerow(["" if (v is None or (isinstance(v, float) and not math.isfinite(v))) else v for v in row])
+    return path
+
+
+def _head(name: str) -> str:
+    unit = INDEX_UNITS.get(name) or _X_UNITS.get(name)
+    return f"{name} [{unit}]" if unit else name
+
+
+def optimization_summary(opt: Any) -> dict[str, Any]:
+    """JSON-ready record of an :class:`~jaxarray.optimize.hierarchical.Optimization` (every round)."""
+    from . import __version__
+
+    rounds = []
+    for rd in opt.rounds:
+        v = rd.verification
+        rounds.append({
+            "round": rd.number,
+            "training_designs": len(rd.data),
+            "rejected": {str(i): reasons for i, reasons in rd.rejected.items()},
+            "rejected_designs": [rd.data.x[i].tolist() for i in rd.rejected],
+            "surrogates": {k: {"width": float(s.width), "regularization": float(s.regularization),
+                               "loo_max_relative": float(np.nanmax(np.abs(np.asarray(s.loo_errors))
+                                                                   / np.maximum(np.abs(_fit_targets(rd, k)), 1e-300)))}
+                           for k, s in rd.surrogates.items()},
+            "feasible_region": {"latch_range": list(rd.region.latch_range), "lower": rd.region.lower,
+                                "upper": rd.region.upper, "grid_fraction": rd.region.grid_fraction,
+                                "asa_coverage": rd.region.coverage, "asa_samples": int(len(rd.region.feasible)),
+                                "asa_feasible": int(rd.region.feasible.sum())},
+            "pareto_front": {"x": rd.front.x, "f": rd.front.f, "latch_time": rd.front.latch_time},
+            "choices": [{"ts_factor": c.ts_factor, "weights": list(c.weights), "x": c.x, "predicted": c.predicted}
+                        for c in rd.choices],
+            "verification": None if v is None else {
+                "x": v.x, "role": v.role, "predicted": v.predicted, "simulated": v.simulated,
+                "relative": v.relative, "scaled": v.scaled, "status": v.status, "checked": list(v.checked),
+                "max_error": v.max_error},
+        })
+    return jsonable({
+        "kind": "jaxarray optimization", "version": __version__, "system": opt.system, "joints": opt.joints,
+        "design_variables": {n: _X_UNITS[n] for n in _X_NAMES}, "lower": opt.lower, "upper": opt.upper,
+        "settings": opt.settings.as_dict(), "objectives": list(opt.settings.objectives), "units": INDEX_UNITS,
+        "converged": opt.converged, "rounds_used": len(opt.rounds), "rounds": rounds,
+        "optimum": {"x": opt.choice.x, "predicted": opt.choice.predicted,
+                    "simulated": _simulated_at(opt.final, opt.choice.x)},
+    })
+
+
+def _fit_targets(rd: Any, name: str) -> np.ndarray:
+    keep = np.ones(len(rd.data), bool)
+    keep[list(rd.rejected)] = False
+    keep &= (rd.data.status & FAILED) == 0
+    y = rd.data.y[name][keep]
+    return y[np.isfinite(y)]
+
+
+def _simulated_at(rd: Any, x: np.ndarray) -> dict[str, float] | None:
+    v = rd.verification
+    if v is None:
+        return None
+    i = int(np.argmin(np.linalg.norm(v.x - np.asarray(x), axis=1)))
+    if not np.allclose(v.x[i], x, rtol=0, atol=1e-12):
+        return None
+    return {k: float(v.simulated[k][i]) for k in INDEX_NAMES}
+
+
+def save_optimization(path: str | os.PathLike, opt: Any, reference: dict[str, Any] | None = None) -> dict[str, Path]:
+    """Write an optimization's files into the folder ``path``; return them by role.
+
+    ``optimization.json`` (:func:`optimization_summary`); ``optimum.csv`` (Table 2/3 analog: each
+    quantity at the chosen design, surrogate vs simulation); ``redesign.csv`` (Table 4 analog: the choice
+    for each T_s weight factor, with its distance to ``reference``'s optimum when given, ``reference``
+    being another system's ``optimization.json``); ``pareto_front.csv``; ``verification.csv`` (every
+    round); ``feasible_samples.csv`` (layer-1 ASA samples of the final round); ``tables.md``.
+    """
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    summary = optimization_summary(opt)
+    files: dict[str, Path] = {}
+    with atomic_open(path / "optimization.json", "w") as fh:
+        json.dump(summary, fh, indent=1)
+    files["json"] = path / "optimization.json"
+    rd = opt.final
+    objectives = list(opt.settings.objectives)
+    sim = summary["optimum"]["simulated"] or {}
+    rows = [[_head(n), opt.choice.x[i], "", ""] for i, n in enumerate(_X_NAMES)]
+    for k in INDEX_NAMES:
+        p, s = opt.choice.predicted[k], sim.get(k)
+        rows.append([_head(k), p, s, None if s in (None, 0) else abs(p - s) / abs(s)])
+    files["optimum"] = _csv(path / "optimum.csv", ["quantity", "surrogate", "simulation", "relative_error"], rows)
+
+    ref_x = None if reference is None else np.asarray(reference["optimum"]["x"], float)
+    rows = []
+    for c in rd.choices:
+        s = _simulated_at(rd, c.x) or {}
+        dist = None if ref_x is None else float(np.linalg.norm((c.x - ref_x) / (opt.upper - opt.lower)))
+        rows.append([c.ts_factor, *c.weights, *c.x, *(c.predicted[k] for k in objectives),
+                     *(s.get(k) for k in objectives), dist])
+    header = (["ts_weight_factor"] + [f"weight_{k}" for k in objectives] + [_head(n) for n in _X_NAMES]
+              + [f"surrogate_{_head(k)}" for k in objectives] + [f"simulation_{_head(k)}" for k in objectives]
+              + ["distance_to_reference_optimum [-]"])
+    files["redesign"] = _csv(path / "redesign.csv", header, rows)
+
+    files["pareto"] = _csv(path / "pareto_front.csv",
+                           [_head(n) for n in _X_NAMES] + [_head(k) for k in objectives] + ["surrogate_latch_time [s]"],
+                           [[*x, *f, t] for x, f, t in zip(rd.front.x, rd.front.f, rd.front.latch_time, strict=True)])
+    rows = []
+    for r in opt.rounds:
+        v = r.verification
+        if v is None:
+            continue
+        for i in range(len(v.x)):
+            vals = [val for k in INDEX_NAMES for val in (v.predicted[k][i], v.simulated[k][i], v.relative[k][i])]
+            rows.append([r.number, v.role[i], *v.x[i], int(v.status[i]), *vals])
+    header = (["round", "role"] + [_head(n) for n in _X_NAMES] + ["status"]
+              + [f"{p}_{_head(k)}" for k in INDEX_NAMES for p in ("surrogate", "simulation", "relerr")])
+    files["verification"] = _csv(path / "verification.csv", header, rows)
+    files["samples"] = _csv(path / "feasible_samples.csv",
+                            [_head(n) for n in _X_NAMES] + ["surrogate_latch_time [s]", "feasible"],
+                            [[*x, t, int(f)] for x, t, f in zip(rd.region.samples, rd.region.latch_time,
+                                                                 rd.region.feasible, strict=True)])
+    with atomic_open(path / "tables.md", "w") as fh:
+        fh.write(optimization_markdown(summary, reference))
+    files["markdown"] = path / "tables.md"
+    return files
+
+
+def _fmt(v: Any, digits: int = 4) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, (int, np.integer)):
+        return str(v)
+    return f"{float(v):.{digits}g}"
+
+
+def optimization_markdown(summary: dict[str, Any], reference: dict[str, Any] | None = None) -> str:
+    """Markdown tables of an :func:`optimization_summary`: the optimum (Tables 2/3), the T_s-weight
+    redesign (Table 4; distance to ``reference``'s optimum when given), the verification rounds."""
+    system, objectives = summary["system"], summary["objectives"]
+    final = summary["rounds"][-1]
+    out = [f"# Hierarchical optimization: {system} system ({summary['joints']} joints)", ""]
+    reg = final["feasible_region"]
+    out += [f"Latch range {reg['latch_range'][0]}–{reg['latch_range'][1]} s; objectives "
+            f"{', '.join(objectives)}; {summary['rounds_used']} round(s); surrogate verified within "
+            f"{summary['settings']['tolerance']:.0%}: {'yes' if summary['converged'] else 'no'}.", ""]
+    out += [f"Layer 1 (ASA): feasible share of the design box {reg['grid_fraction']:.1%}; "
+            f"{reg['asa_feasible']} of {reg['asa_samples']} ASA samples feasible, covering "
+            f"{reg['asa_coverage']:.0%} of the feasible cells; region K ∈ [{_fmt(reg['lower'][0])}, "
+            f"{_fmt(reg['upper'][0])}] N m/rad, θ_r ∈ [{_fmt(reg['lower'][1])}, {_fmt(reg['upper'][1])}] π.", ""]
+    out += [f"Layer 2 (NSGA-II): {len(final['pareto_front']['x'])} distinct Pareto design(s).", ""]
+    opt = summary["optimum"]
+    sim = opt["simulated"] or {}
+    out += ["## Optimal design (weighted choice)", "", "| quantity | surrogate | simulation | relative error |",
+            "|---|---|---|---|",
+            f"| K [N m/rad] | {_fmt(opt['x'][0])} | | |", f"| θ_r [π rad] | {_fmt(opt['x'][1])} | | |"]
+    for k in INDEX_NAMES:
+        p, s = opt["predicted"].get(k), sim.get(k)
+        err = None if (p is None or s in (None, 0)) else abs(p - s) / abs(s)
+        out.append(f"| {_head(k)} | {_fmt(p)} | {_fmt(s)} | {'–' if err is None else f'{err:.1%}'} |")
+    out += ["", "## Redesign: weight of the stabilization time raised", ""]
+    ref = "" if reference is None else f" | distance to the {reference['system']} optimum"
+    out += ["| T_s weight factor | weights | K [N m/rad] | θ_r [π] | " + " | ".join(
+        f"{k} (sur./sim.)" for k in objectives) + ref + " |", "|---" * (4 + len(objectives) + bool(reference)) + "|"]
+    v = final["verification"]
+    for c in final["choices"]:
+        s = {}
+        if v is not None:
+            d = np.linalg.norm(np.asarray(v["x"], float) - np.asarray(c["x"], float), axis=1)
+            i = int(np.argmin(d))
+            if d[i] < 1e-12:
+                s = {k: v["simulated"][k][i] for k in objectives}
+        cells = [_fmt(c["ts_factor"]), "/".join(f"{w:.2f}" for w in c["weights"]), _fmt(c["x"][0]), _fmt(c["x"][1])]
+        cells += [f"{_fmt(c['predicted'][k])} / {_fmt(s.get(k))}" for k in objectives]
+        if reference is not None:
+            lo, hi = np.asarray(summary["lower"]), np.asarray(summary["upper"])
+            d = (np.asarray(c["x"]) - np.asarray(reference["optimum"]["x"])) / (hi - lo)
+            cells.append(_fmt(np.linalg.norm(d), 3))
+        out.append("| " + " | ".join(cells) + " |")
+    out += ["", "## Verification of the surrogates (full-model re-simulation)", "",
+            "| round | designs | largest scaled error | " + " | ".join(f"max rel. err. {k}" for k in
+                                                                        dict.fromkeys(["latch_time"] + objectives))
+            + " |", "|---" * (3 + len(dict.fromkeys(["latch_time"] + objectives))) + "|"]
+    for r in summary["rounds"]:
+        vv = r["verification"]
+        if vv is None:
+            continue
+        errs = []
+        for k in dict.fromkeys(["latch_time"] + objectives):
+            e = [x for x in vv["relative"][k] if x is not None]
+            errs.append(f"{max(e):.1%}" if e else "–")
+        me = vv["max_error"]
+        me = "–" if me is None else f"{me:.1%}"
+        out.append(f"| {r['round']} | {len(vv['x'])} | {me} | " + " | ".join(errs) + " |")
+    return "\n".join(out) + "\n"

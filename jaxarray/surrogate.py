@@ -83,31 +83,39 @@ def _span(lower: Array, upper: Array) -> Array:
     return jnp.where(span > 0, span, 1.0)
 
 
-def _system(u: Array, width: Array, reg: Array) -> Array:
-    """The augmented (n + d + 1) square matrix [[K + reg I, P], [P^T, 0]] at normalized centers ``u``."""
+def _system(u: np.ndarray, width, reg) -> np.ndarray:
+    """The augmented (n + d + 1) square matrices [[K + reg I, P], [P^T, 0]] at normalized centers ``u``
+    (n, d), for scalar or (g,) ``width``/``reg`` (then (g, n + d + 1, n + d + 1))."""
+    xp = np
     n, d = u.shape
-    r2 = jnp.sum((u[:, None, :] - u[None, :, :]) ** 2, axis=-1)
-    k = jnp.exp(-r2 / width**2) + reg * jnp.eye(n)
-    p = jnp.concatenate([jnp.ones((n, 1)), u], axis=1)
-    top = jnp.concatenate([k, p], axis=1)
-    bottom = jnp.concatenate([p.T, jnp.zeros((d + 1, d + 1))], axis=1)
-    return jnp.concatenate([top, bottom], axis=0)
+    width, reg = xp.asarray(width)[..., None, None], xp.asarray(reg)[..., None, None]
+    r2 = xp.sum((u[:, None, :] - u[None, :, :]) ** 2, axis=-1)
+    k = xp.exp(-r2 / width**2) + reg * xp.eye(n)
+    p = xp.broadcast_to(xp.concatenate([xp.ones((n, 1)), u], axis=1), k.shape[:-2] + (n, d + 1))
+    top = xp.concatenate([k, p], axis=-1)
+    bottom = xp.concatenate([xp.swapaxes(p, -1, -2), xp.zeros(k.shape[:-2] + (d + 1, d + 1))], axis=-1)
+    return xp.concatenate([top, bottom], axis=-2)
 
 
-def _rhs(f: Array, d: int) -> Array:
-    return jnp.concatenate([f, jnp.zeros(d + 1)])
+def _rhs(f: np.ndarray, d: int) -> np.ndarray:
+    return np.concatenate([f, np.zeros(d + 1)])
 
 
-@jax.jit
-def _loo(u: Array, f: Array, width: Array, reg: Array) -> Array:
-    """Rippa's leave-one-out residuals (n,) of normalized targets ``f`` for one (width, reg)."""
+def _loo(u: np.ndarray, f: np.ndarray, width, reg) -> np.ndarray:
+    """Rippa's leave-one-out residuals of normalized targets ``f`` (n,), for scalar or (g,) width/reg
+    ((n,) or (g, n)). NumPy: the small dense inverses need no compilation."""
     n, d = u.shape
-    a_inv = jnp.linalg.inv(_system(u, width, reg))
-    z = a_inv @ _rhs(f, d)
-    return z[:n] / jnp.diagonal(a_inv)[:n]
+    with np.errstate(all="ignore"):
+        a_inv = np.linalg.inv(_system(u, width, reg))
+        z = a_inv @ _rhs(f, d)
+        return z[..., :n] / np.diagonal(a_inv, axis1=-2, axis2=-1)[..., :n]
 
 
-_loo_grid = jax.jit(jax.vmap(_loo, in_axes=(None, None, 0, 0)))
+def _loo_or_nan(u: np.ndarray, f: np.ndarray, width: float, reg: float) -> np.ndarray:
+    try:
+        return _loo(u, f, width, reg)
+    except np.linalg.LinAlgError:
+        return np.full(u.shape[0], np.nan)
 
 
 def loo_residuals(x: Float[ArrayLike, "n d"], y: Float[ArrayLike, " n"], width: float, regularization: float = 0.0,
@@ -117,8 +125,8 @@ def loo_residuals(x: Float[ArrayLike, "n d"], y: Float[ArrayLike, " n"], width: 
     x, y, lo, hi = _prepare(x, y, lower, upper)
     mean, std = _moments(y)
     u = (x - lo) / _span(lo, hi)
-    e = _loo(u, (y - mean) / std, jnp.asarray(width, float), jnp.asarray(regularization, float))
-    return np.asarray(e * std)
+    e = _loo(np.asarray(u), np.asarray((y - mean) / std), float(width), float(regularization))
+    return np.asarray(e * float(std))
 
 
 def _prepare(x: ArrayLike, y: ArrayLike, lower: ArrayLike | None, upper: ArrayLike | None):
@@ -165,14 +173,18 @@ def fit_rbf(x: Float[ArrayLike, "n d"], y: Float[ArrayLike, " n"], *, lower: Arr
     widths = DEFAULT_WIDTHS if widths is None else widths
     regs = DEFAULT_REGULARIZATIONS if regularizations is None else regularizations
     ww, rr = np.meshgrid(np.asarray(widths, float), np.asarray(regs, float), indexing="ij")
-    ww, rr = jnp.asarray(ww.ravel()), jnp.asarray(rr.ravel())
-    e = _loo_grid(u, f, ww, rr)
-    score = np.asarray(jnp.mean(e**2, axis=1))
+    ww, rr = ww.ravel(), rr.ravel()
+    try:
+        e = _loo(np.asarray(u), np.asarray(f), ww, rr)
+    except np.linalg.LinAlgError:  # a singular member makes the batched inverse raise: score one by one
+        e = np.stack([_loo_or_nan(np.asarray(u), np.asarray(f), w, r) for w, r in zip(ww, rr, strict=True)])
+    score = np.mean(e**2, axis=1)
     score = np.where(np.isfinite(score), score, np.inf)
     best = int(np.argmin(score))
-    width, reg = ww[best], rr[best]
+    width, reg = jnp.asarray(ww[best]), jnp.asarray(rr[best])
+    e = jnp.asarray(e)
 
-    z = jnp.linalg.solve(_system(u, width, reg), _rhs(f, d))
+    z = jnp.asarray(np.linalg.solve(_system(np.asarray(u), ww[best], rr[best]), _rhs(np.asarray(f), d)))
     return RBFSurrogate(centers=u, weights=z[:n], tail=z[n:], width=width, lower=lo, upper=hi, y_mean=mean,
                         y_std=std, regularization=reg, loo_errors=e[best] * std)
 

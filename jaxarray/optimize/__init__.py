@@ -34,3 +34,7 @@ __all__ = [
     "sbx_crossover",
     "tournament_selection",
 ]
+
+from .hierarchical import HierarchicalSettings, Optimization, optimize_design  # noqa: E402
+
+__all__ += ["HierarchicalSettings", "Optimization", "optimize_design"]

@@ -502,6 +502,7 @@ class ASAResult(NamedTuple):
     f: jax.Array  # its cost
     num_evaluations: int  # cost evaluations used (initial point, candidates and re-annealing probes)
     state: State  # final ASA state (temperatures, annealing times, counts)
+    history: tuple[jax.Array, jax.Array] | None = None  # with record=True: every evaluated (x (G, P, d), f (G, P))
 
 
 def asa_minimize(
@@ -514,6 +515,8 @@ def asa_minimize(
     x0: jax.Array | None = None,
     population_size: int = 1,
     params: Params | None = None,
+    record: bool = False,
+    args: tuple = (),
     **options: Any,
 ) -> ASAResult:
     """Minimise ``f`` over the box ``lower <= x <= upper`` with adaptive simulated annealing.
@@ -532,6 +535,9 @@ def asa_minimize(
         x0: Initial point (clipped into the box); default uniform random in the box.
         population_size: Candidates per generation (1: serial ASA; see the module docstring).
         params: ASA :class:`Params`; default ``ASA.default_params``.
+        record: Also return every evaluated design and its cost (``result.history``), e.g. to map the region
+            a run explored.
+        args: Extra arguments of the cost, ``f(x, *args)`` (e.g. a surrogate model's arrays).
         **options: Overrides of individual :class:`Params` fields, e.g. ``acceptance_frequency_modulus=50``.
 
     Returns:
@@ -550,17 +556,17 @@ def asa_minimize(
     params = strategy.default_params if params is None else params
     if options:
         params = params.replace(**options)
-    batched_f = jax.vmap(f)
+    batched_f = jax.vmap(lambda x: f(x, *args))
 
     @jax.jit
-    def run(key: jax.Array, x0: jax.Array | None, params: Params) -> State:
+    def run(key: jax.Array, x0: jax.Array | None, params: Params) -> tuple[State, Any]:
         key_x0, key_init, key_loop = jax.random.split(key, 3)
         if x0 is None:
             start = jax.random.uniform(key_x0, lower_a.shape, minval=lower_a, maxval=upper_a)
         else:
             start = jnp.clip(jnp.asarray(x0, lower_a.dtype), lower_a, upper_a)
         state = strategy.init(key_init, start, params)
-        f0 = jnp.asarray(f(state.mean), lower_a.dtype)
+        f0 = jnp.asarray(f(state.mean, *args), lower_a.dtype)
         f0 = jnp.where(jnp.isnan(f0), jnp.inf, f0)
         state = state.replace(
             fitness=f0,
@@ -570,19 +576,21 @@ def asa_minimize(
             best_fitness_shaped=f0,
         )
 
-        def generation(state: State, key: jax.Array) -> tuple[State, None]:
+        def generation(state: State, key: jax.Array) -> tuple[State, Any]:
             key_ask, key_tell = jax.random.split(key)
             population, state = strategy.ask(key_ask, state, params)
-            state, _ = strategy.tell(key_tell, population, batched_f(population), state, params)
-            return state, None
+            fitness = batched_f(population)
+            state, _ = strategy.tell(key_tell, population, fitness, state, params)
+            return state, ((population, fitness) if record else None)
 
-        state, _ = jax.lax.scan(generation, state, jax.random.split(key_loop, num_generations))
-        return state
+        state, history = jax.lax.scan(generation, state, jax.random.split(key_loop, num_generations))
+        return state, history
 
-    state = run(key, x0, params)
+    state, history = run(key, x0, params)
     return ASAResult(
         x=state.best_solution,
         f=state.best_fitness,
         num_evaluations=1 + num_generations * population_size,
         state=state,
+        history=history,
     )

@@ -638,32 +638,39 @@ class NSGA2Result(eqx.Module):
         return self.pareto_x, self.pareto_f
 
 
-@partial(jax.jit, static_argnames=("f", "constraints", "population_size", "generations"))
-def _run(
-    f: Callable,
-    constraints: Callable | None,
-    population_size: int,
-    generations: int,
-    key: jax.Array,
-    lower: jax.Array,
-    upper: jax.Array,
-    crossover_prob: jax.Array,
-    eta_c: jax.Array,
-    eta_m: jax.Array,
-) -> NSGA2Result:
+def _setup(f: Callable, constraints: Callable | None, population_size: int, lower: jax.Array, upper: jax.Array,
+           crossover_prob: jax.Array, eta_c: jax.Array, eta_m: jax.Array, args: tuple):
     strategy = NSGA2(population_size, jnp.zeros(lower.shape, lower.dtype))
     params = strategy.default_params.replace(
         lower=lower, upper=upper, crossover_prob=crossover_prob, eta_c=eta_c, eta_m=eta_m
     )
 
     def evaluate(x: Array) -> tuple[Array, Array | None]:
-        fx = jax.vmap(f)(x)
-        return fx, (None if constraints is None else jax.vmap(constraints)(x))
+        fx = jax.vmap(lambda xi: f(xi, *args))(x)
+        return fx, (None if constraints is None else jax.vmap(lambda xi: constraints(xi, *args))(x))
 
-    key_pop, key_init, key_run = jax.random.split(key, 3)
-    x0 = strategy.initial_population(key_pop, params)
+    return strategy, params, evaluate
+
+
+@eqx.filter_jit
+def _start(f: Callable, constraints: Callable | None, population_size: int, key: jax.Array, lower: jax.Array,
+           upper: jax.Array, crossover_prob: jax.Array, eta_c: jax.Array, eta_m: jax.Array,
+           x0: jax.Array | None, args: tuple) -> State:
+    strategy, params, evaluate = _setup(f, constraints, population_size, lower, upper, crossover_prob, eta_c, eta_m,
+                                        args)
+    key_pop, key_init = jax.random.split(key)
+    x0 = strategy.initial_population(key_pop, params) if x0 is None else jnp.clip(x0, lower, upper)
     f0, g0 = evaluate(x0)
-    state = strategy.init(key_init, x0, f0, params, constraints=g0)
+    return strategy.init(key_init, x0, f0, params, constraints=g0)
+
+
+@eqx.filter_jit
+def _advance(f: Callable, constraints: Callable | None, population_size: int, state: State, keys: jax.Array,
+             lower: jax.Array, upper: jax.Array, crossover_prob: jax.Array, eta_c: jax.Array,
+             eta_m: jax.Array, args: tuple) -> tuple[State, Metrics]:
+    """``len(keys)`` generations from ``state`` (one ``lax.scan``)."""
+    strategy, params, evaluate = _setup(f, constraints, population_size, lower, upper, crossover_prob, eta_c, eta_m,
+                                        args)
 
     def generation(state: State, key: jax.Array) -> tuple[State, Metrics]:
         key_ask, key_tell = jax.random.split(key)
@@ -671,7 +678,10 @@ def _run(
         fx, gx = evaluate(x)
         return strategy.tell(key_tell, x, fx, state, params, constraints=gx)
 
-    state, history = lax.scan(generation, state, jax.random.split(key_run, generations))
+    return lax.scan(generation, state, keys)
+
+
+def _result(state: State, history: Metrics) -> NSGA2Result:
     return NSGA2Result(
         x=state.population,
         f=state.fitness,
@@ -695,6 +705,10 @@ def nsga2_minimize(
     crossover_prob: float = 0.9,
     eta_c: float = 10.0,
     eta_m: float = 20.0,
+    progress: Callable[[int], Any] | None = None,
+    progress_every: int = 10,
+    initial_population: ArrayLike | None = None,
+    args: tuple = (),
 ) -> NSGA2Result:
     """Minimize the objectives ``f`` over the box ``[lower, upper]`` with NSGA-II (Deb et al., 2002).
 
@@ -717,6 +731,13 @@ def nsga2_minimize(
         crossover_prob: probability that a pair of parents is recombined by SBX (default 0.9).
         eta_c: SBX distribution index (default 10).
         eta_m: polynomial-mutation distribution index (default 20).
+        progress: None (default) runs all generations in one compiled scan; a callable (e.g. a tqdm bar's
+            ``update``) runs them in blocks of ``progress_every`` and is called with the number of
+            generations done after each block (same result: the key schedule does not depend on the blocks).
+        initial_population: (population_size, d) designs to start from (clipped into the box); default
+            uniform random in the box.
+        args: extra arguments (a pytree of arrays) passed as ``f(x, *args)`` and ``constraints(x, *args)``;
+            data passed here, rather than closed over, lets one compiled run serve new values of it.
 
     Returns:
         :class:`NSGA2Result`: the final population with its ``front`` mask; ``result.pareto_x`` and
@@ -731,7 +752,23 @@ def nsga2_minimize(
             raise ValueError("lower and upper must be finite")
         if np.any(hi < lo):
             raise ValueError("upper must be >= lower")
-    return _run(
-        f, constraints, int(population_size), int(generations), key, lower, upper,
-        jnp.asarray(crossover_prob, float), jnp.asarray(eta_c, float), jnp.asarray(eta_m, float),
-    )
+    coeffs = (jnp.asarray(crossover_prob, float), jnp.asarray(eta_c, float), jnp.asarray(eta_m, float))
+    n, generations = int(population_size), int(generations)
+    key_start, key_run = jax.random.split(key)
+    x0 = None
+    if initial_population is not None:
+        x0 = jnp.asarray(initial_population, lower.dtype)
+        if x0.shape != (n, lower.shape[0]):
+            raise ValueError(f"initial_population must have shape ({n}, {lower.shape[0]}), got {x0.shape}")
+    args = tuple(args)
+    state = _start(f, constraints, n, key_start, lower, upper, *coeffs, x0, args)
+    keys = jax.random.split(key_run, generations)
+    block = generations if progress is None else max(1, int(progress_every))
+    histories = []
+    for i in range(0, generations, block):
+        state, history = _advance(f, constraints, n, state, keys[i:i + block], lower, upper, *coeffs, args)
+        histories.append(history)
+        if progress is not None:
+            progress(min(block, generations - i))
+    history = jax.tree.map(lambda *h: jnp.concatenate(h), *histories) if histories else {}
+    return _result(state, history)
