@@ -106,10 +106,11 @@ def main(argv=None) -> int:
     ap.add_argument("--grid", type=int, default=9, help="grid size N (N x N; 4k + 1 holds the 5 x 5)")
     ap.add_argument("--fresh", type=int, default=16, help="number of Sobol test designs (a power of 2)")
     ap.add_argument("--t-end", type=float, default=8.0, help="simulated time [s]")
+    ap.add_argument("--systems", default="flexible,rigid", help="comma-separated systems (default: both)")
     args = ap.parse_args(argv)
     out, report = Path(args.out), Path(args.report)
     results, figures = {}, []
-    for system in SYSTEMS:
+    for system in args.systems.split(","):
         g, f = run(system, out, args.grid, args.fresh, args.t_end)
         errs = analyse(g, f, args.grid)
         cases = ("5x5_on_grid", "5x5_on_fresh", f"{args.grid}x{args.grid}_on_fresh")

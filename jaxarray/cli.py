@@ -1,4 +1,4 @@
-"""Command line: ``jaxarray simulate``, ``sweep``, ``plot``, ``optimize`` and ``params``.
+"""Command line: ``jaxarray simulate``, ``sweep``, ``plot``, ``optimize``, ``robust`` and ``params``.
 
 Exit codes: 0 success; 2 bad input (message ``error: ...`` on stderr, nothing compiled);
 3 the run failed (diverged); 130 a sweep was interrupted (Ctrl-C; finished chunks are kept).
@@ -216,7 +216,8 @@ def _build_parser() -> _Parser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
                                 help="'simulate' (one run), 'sweep' (many designs), 'plot' (a sweep's figures), "
-                                     "'optimize' (surrogates + ASA + NSGA-II on a sweep) or 'params' (the defaults)")
+                                     "'optimize' (surrogates + ASA + NSGA-II on a sweep), 'robust' (optimum under "
+                                     "parameter uncertainty) or 'params' (the defaults)")
     sim = sub.add_parser(
         "simulate", help="run one deployment and print its evaluation indices",
         description="Run one deployment and print its evaluation indices: latch time [s], "
@@ -249,6 +250,7 @@ def _build_parser() -> _Parser:
     _add_sweep_parser(sub)
     _add_plot_parser(sub)
     _add_optimize_parser(sub)
+    _add_robust_parser(sub)
 
     prm = sub.add_parser(
         "params", help="list the default physical parameters",
@@ -630,6 +632,82 @@ def _print_optimum(opt, wall: float) -> None:
               f"{'converged' if opt.converged else 'NOT converged'}")
 
 
+def _add_robust_parser(sub) -> None:
+    rb = sub.add_parser(
+        "robust", help="robust spring design under parameter uncertainty (QMC samples + RBF + NSGA-II)",
+        description="Simulate a grid of spring designs crossed with quasi-Monte Carlo samples of the uncertain "
+                    "parameters of a TOML spec (distributions over any Params field, or 'clearance'), fit RBF "
+                    "surrogates of each index's mean + kappa std (or quantile) and of P(latch time in range), "
+                    "run NSGA-II with P >= p-min, and compare the robust optimum with the nominal one by "
+                    "re-simulating both with fresh samples; also the statistics' convergence and a first-order "
+                    "Sobol ranking of the uncertain parameters. Spec format: experiments/uncertainty_example.toml "
+                    "and jaxarray/uncertainty.py. OUT receives comparison.md/.csv, convergence.*, "
+                    "sensitivity.*, grid_statistics.csv, summary.json and figures/; the runs go to OUT/sweeps "
+                    "and are resumed when the same command is rerun.",
+        epilog="Exit codes: 0 ok, 2 invalid input (bad spec: the message names the table and key), 130 "
+               "interrupted. Example: jaxarray robust --system rigid --uncertainty "
+               "experiments/uncertainty_example.toml --grid 4 4 --out robust/rigid",
+    )
+    rb.add_argument("--system", choices=("flexible", "rigid"), default="flexible",
+                    help="panel model (default: %(default)s)")
+    rb.add_argument("--joints", choices=("clearance", "ideal"), default="clearance",
+                    help="joint model (default: %(default)s)")
+    rb.add_argument("--uncertainty", required=True, metavar="SPEC.toml", help="the uncertainty spec (TOML)")
+    rb.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    rb.add_argument("--grid", type=_count("grid", 2), nargs=2, default=(5, 5), metavar=("N_K", "N_THETA"),
+                    help="training designs over the seed box (default: 5 5)")
+    rb.add_argument("--n-samples", type=_count("n-samples", 2), default=None, metavar="N",
+                    help="uncertainty samples per design (default: the spec's [sampling] n_samples)")
+    rb.add_argument("--n-fresh", type=_count("n-fresh", 2), default=32, metavar="N",
+                    help="fresh samples to re-evaluate both optima (default: %(default)s)")
+    rb.add_argument("--t-end", type=_number("t_end"), default=None, metavar="SECONDS",
+                    help="simulated time [s] (default: the Config default)")
+    rb.add_argument("--measure", choices=("mean_std", "quantile"), default="mean_std",
+                    help="robust objective: mean + kappa std, or the quantile (default: %(default)s)")
+    rb.add_argument("--kappa", type=_number("kappa", positive=False), default=1.0,
+                    help="std multiplier of mean_std (default: %(default)s)")
+    rb.add_argument("--p-min", type=_number("p-min"), default=0.9,
+                    help="least probability that the latch time is in range (default: %(default)s)")
+    rb.add_argument("--chance", choices=("normal", "empirical"), default="normal",
+                    help="model of P(latch time in range) between designs (default: %(default)s)")
+    rb.add_argument("--latch-range", type=_range("latch time"), nargs=2, default=(1.5, 3.5), metavar=("LO", "HI"),
+                    help="expected latch time [s] (default: 1.5 3.5)")
+    rb.add_argument("--chunk-size", type=_count("chunk-size"), default=None, metavar="N",
+                    help="designs per compiled call (default 25 per device)")
+    rb.add_argument("--quiet", action="store_true", help="no progress bar or stage messages")
+
+
+def _cmd_robust(args: argparse.Namespace) -> int:
+    from .robust import RobustSettings, run_robust
+    from .sweeps import SweepMismatchError
+    from .uncertainty import load_spec
+
+    try:
+        spec = load_spec(args.uncertainty)
+        if args.n_samples:
+            spec = dataclasses.replace(spec, n_samples=args.n_samples)
+        settings = RobustSettings(grid_shape=tuple(args.grid), n_fresh=args.n_fresh, measure=args.measure,
+                                  kappa=args.kappa, p_min=args.p_min, chance=args.chance,
+                                  latch_range=tuple(args.latch_range),
+                                  convergence_sizes=tuple(n for n in (4, 8, 16, 32, 64, 128) if n <= args.n_fresh))
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        run_robust(spec, args.system, args.out, settings=settings, joints=args.joints, t_end=args.t_end,
+                   chunk_size=args.chunk_size, progress=not args.quiet,
+                   log=None if args.quiet else (lambda line: print(f"jaxarray robust: {line}", file=sys.stderr)))
+    except (ValueError, SweepMismatchError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished runs are kept in {args.out}/sweeps; rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    print(f"wrote {args.out}/comparison.md, convergence, sensitivity, summary.json and figures/")
+    return 0
+
+
 def _fmt(value: float | None, unit: str, spec: str = ".6g") -> str:
     return "—" if value is None else f"{value:{spec}} {unit}".rstrip()
 
@@ -784,6 +862,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_plot(args)
         if args.command == "optimize":
             return _cmd_optimize(args)
+        if args.command == "robust":
+            return _cmd_robust(args)
         return _cmd_simulate(args)
     except BrokenPipeError:  # e.g. `jaxarray params | head`
         import os

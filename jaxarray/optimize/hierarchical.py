@@ -68,9 +68,9 @@ class HierarchicalSettings:
 
     latch_range: the expected latch time [T_lo, T_hi] [s]. Default (1.5, 3.5) s: it removes the fastest
         deployments of the seed's box (T_l < 1.5 s, the largest drive torques, whose lock torques are the
-        largest; finding 4) and the slowest (T_l > 3.5 s, residual spring torque K theta_r below
-        ~0.3 N m at latching, where deployment is most sensitive to the resistive torques), and leaves a
-        band across the (K, theta_r) box rather than a corner.
+        largest; finding 4) and the slowest (T_l > 3.5 s, residual spring torque K theta_r at latching
+        only 0.22-0.31 N m, where deployment is most sensitive to the resistive torques), and leaves a
+        band across the (K, theta_r) box rather than a corner (README, Optimization).
     objectives: the layer-2 indices, all minimized (default the seed's F_max, T_s, I_sum; any of
         :data:`jaxarray.results.INDEX_NAMES`). weights: their weights in the weighted choice.
         ts_weight_factors: multipliers of the T_s weight for the redesign (Table 4); 1 is the base choice.
