@@ -1,4 +1,4 @@
-"""Command line: ``jaxarray simulate``, ``sweep``, ``plot``, ``optimize``, ``robust`` and ``params``.
+"""Command line: ``jaxarray simulate``, ``sensitivity``, ``sweep``, ``plot``, ``optimize``, ``robust``, ``params``.
 
 Exit codes: 0 success; 2 bad input (message ``error: ...`` on stderr, nothing compiled);
 3 the run failed (diverged); 130 a sweep was interrupted (Ctrl-C; finished chunks are kept).
@@ -215,7 +215,8 @@ def _build_parser() -> _Parser:
                "Run `jaxarray COMMAND --help` for the options of a command.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
-                                help="'simulate' (one run), 'sweep' (many designs), 'plot' (a sweep's figures), "
+                                help="'simulate' (one run), 'sensitivity' (gradients of the indices), "
+                                     "'sweep' (many designs), 'plot' (a sweep's figures), "
                                      "'optimize' (surrogates + ASA + NSGA-II on a sweep), 'robust' (optimum under "
                                      "parameter uncertainty) or 'params' (the defaults)")
     sim = sub.add_parser(
@@ -247,6 +248,7 @@ def _build_parser() -> _Parser:
                      help="also plot the run to this file (format from the extension: png, pdf, svg...)")
     sim.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
+    _add_sensitivity_parser(sub)
     _add_sweep_parser(sub)
     _add_plot_parser(sub)
     _add_optimize_parser(sub)
@@ -632,6 +634,58 @@ def _print_optimum(opt, wall: float) -> None:
               f"{'converged' if opt.converged else 'NOT converged'}")
 
 
+def _add_sensitivity_parser(sub) -> None:
+    sen = sub.add_parser(
+        "sensitivity", help="derivatives of the smooth indices with respect to the design and any parameter",
+        description="Differentiate the smooth evaluation indices (latch time from the interpolated crossing, "
+                    "p-norm soft maxima of contact force and lock torque, smooth impulse window; "
+                    "jaxarray.indices.smooth_indices) through one simulation, by forward- or reverse-mode "
+                    "autodiff (the scan checkpointed). Where the gradients can be trusted: docs/sensitivity.md "
+                    "(ideal joints everywhere; with clearance joints only latch time, F_max and lock torque of "
+                    "the flexible system; chaotic impacts make the others meaningless at realistic widths).",
+        epilog="Exit codes: 0 ok, 2 invalid input. Example: jaxarray sensitivity --system rigid --joints ideal "
+               "--t-end 4.5 --wrt stiffness,residual_preload,friction,latch_stiffness --json",
+    )
+    sen.add_argument("--stiffness", type=_number("stiffness"), default=float(_DEFAULT_DESIGN.stiffness),
+                     metavar="K", help="stiffness K of torsion spring 1 [N m/rad] (default: %(default)s)")
+    sen.add_argument("--residual-preload", type=_preload, default=float(_DEFAULT_DESIGN.residual_preload),
+                     metavar="THETA_R", help="residual preload theta_r [rad] or a multiple of pi (default: 1pi)")
+    _add_model_options(sen)
+    sen.add_argument("--wrt", type=_names, default=("stiffness", "residual_preload"), metavar="A,B,...",
+                     help="differentiate with respect to these: stiffness, residual_preload and any scalar field "
+                          "of `jaxarray params` (default: stiffness,residual_preload)")
+    sen.add_argument("--mode", choices=("auto", "forward", "reverse"), default="auto",
+                     help="autodiff mode; reverse needs a fixed Newton count (default: auto)")
+    sen.add_argument("--json", action="store_true",
+                     help="print one JSON object: index name -> {parameter name -> derivative} (null: undefined)")
+
+
+def _cmd_sensitivity(args: argparse.Namespace) -> int:
+    from .results import INDEX_UNITS
+    from .sensitivity import sensitivity_report
+
+    try:
+        params, _ = parse_set(args.overrides)
+        config = _config(args)
+        design = Design(stiffness=args.stiffness, residual_preload=args.residual_preload)
+        validate_design(design)
+        report = sensitivity_report(params, design, config, wrt=tuple(args.wrt), mode=args.mode)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(report["gradient"], allow_nan=False))
+        return 0
+    print(f"jaxarray sensitivity: K = {args.stiffness:g} N m/rad, theta_r = {args.residual_preload / math.pi:.4g}pi, "
+          f"{config.system} panels, {config.joints} joints, t_end = {config.t_end:g} s ({report['mode']} mode)")
+    for name, grads in report["gradient"].items():
+        value = report["values"][name]
+        print(f"  {name} = {'n/a' if value is None else f'{value:.6g}'} {INDEX_UNITS[name]}")
+        for p, g in grads.items():
+            print(f"    d/d{p:<18} {'n/a' if g is None else f'{g:+.6g}'} {report['units'][name][p]}")
+    return 0
+
+
 def _add_robust_parser(sub) -> None:
     rb = sub.add_parser(
         "robust", help="robust spring design under parameter uncertainty (QMC samples + RBF + NSGA-II)",
@@ -864,6 +918,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_optimize(args)
         if args.command == "robust":
             return _cmd_robust(args)
+        if args.command == "sensitivity":
+            return _cmd_sensitivity(args)
         return _cmd_simulate(args)
     except BrokenPipeError:  # e.g. `jaxarray params | head`
         import os

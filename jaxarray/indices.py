@@ -9,6 +9,10 @@
 
 A value that does not exist is NaN and its reason is a bit of ``status``: a failed (diverged)
 run gives NaN everywhere.
+
+:func:`smooth_indices` gives the same five indices as differentiable functions of the trajectory
+(for :mod:`jaxarray.sensitivity`): interpolated crossing and exit times, p-norm soft maxima and a
+sigmoid impulse window; see its docstring for each form and its bound against the plain index.
 """
 
 from __future__ import annotations
@@ -21,8 +25,8 @@ from jaxtyping import Array, Float, Int
 from .params import Params
 from .simulate import Result
 
-__all__ = ["Indices", "compute_indices", "FAILED", "NOT_LATCHED", "NOT_SETTLED", "WINDOW_TRUNCATED",
-           "describe_status"]
+__all__ = ["Indices", "compute_indices", "smooth_indices", "soft_max", "FAILED", "NOT_LATCHED", "NOT_SETTLED",
+           "WINDOW_TRUNCATED", "describe_status"]
 
 FAILED = 1
 NOT_LATCHED = 2
@@ -105,4 +109,81 @@ def compute_indices(result: Result, params: Params) -> Indices:
         impulse_sum=jnp.where(bad, nan, impulse),
         max_lock_torque=jnp.where(bad, nan, lock_max),
         status=status.astype(jnp.int32),
+    )
+
+
+def soft_max(x: Float[Array, " n"], temperature: float) -> Float[Array, ""]:
+    """Log-sum-exp soft maximum ``T log sum_i exp(x_i / T)``; lies in [max x, max x + T ln n]."""
+    return temperature * jax.nn.logsumexp(jnp.asarray(x) / temperature)
+
+
+def _soft_max_positive(x, temperature):
+    """p-norm ``(sum_i x_i^p)^(1/p)``, p = 1 / temperature, of positive x (log-sum-exp of log x)."""
+    return jnp.exp(soft_max(jnp.log(jnp.maximum(x, 1e-300)), temperature))
+
+
+def _window_weights(t, start, length, width):
+    """Mean over each output interval [t_k-1, t_k] of the window ``sigmoid((t - start) / width) -
+    sigmoid((t - start - length) / width)`` (exact: the integral of a sigmoid is a softplus)."""
+    def integral(u):
+        return width * (jax.nn.softplus((u - start) / width) - jax.nn.softplus((u - start - length) / width))
+    return (integral(t[1:]) - integral(t[:-1])) / (t[1:] - t[:-1])
+
+
+@jax.jit
+def smooth_indices(result: Result, params: Params, latch_temperature: float = 1.0e-4,
+                   window_width: float = 1.0e-3) -> Indices:
+    """Indices of one run as differentiable (piecewise smooth) functions of the trajectory.
+
+    - latch time: soft maximum (log-sum-exp, temperature ``latch_temperature`` [s]) over hinges of
+      the crossing times interpolated within the crossing step (``Result.latch_time_interpolated``);
+      it exceeds the plain index by at most ``latch_temperature * ln(n_hinges)`` and is below it by
+      less than one time step ``dt``.
+    - stabilization time: last exit of max_i |psi_i - lock_i| from the band ``settle_tolerance``,
+      interpolated linearly between the samples around it, minus the smooth latch time; it is below
+      the plain index (which takes the sample after the exit) by less than one output interval.
+      Piecewise only: it jumps where an oscillation peak crosses the band.
+    - F_max and max lock torque: p-norm over every step and joint/hinge (p = 1 /
+      ``result.softmax_temperature``, Result.contact_force_softmax / lock_torque_softmax); between
+      the plain peak and ``(n_steps + 1)^(1/p) n_j^(1/p)`` times it.
+    - impulse sum: ``sum_k int w(t) F_Nk dt`` with the window ``w = sigmoid((t - T_l) / s) -
+      sigmoid((t - T_l - window) / s)``, s = ``window_width`` [s], the force taken constant over each
+      output interval (as the plain index's interpolation of the cumulative impulse does); it tends
+      to the plain index as s -> 0 and T_l -> the plain latch time.
+    The status bits and NaNs are those of :func:`compute_indices`.
+    """
+    plain = compute_indices(result, params)
+    nan = jnp.nan
+    t = result.t
+    lock = jnp.asarray(params.lock_angle)
+    latch = soft_max(result.latch_time_interpolated, latch_temperature)
+    latched = jnp.all(~jnp.isnan(result.latch_time_interpolated))
+    latch_ok = jnp.where(latched, latch, 0.0)
+
+    dev = jnp.max(jnp.abs(result.psi - lock), axis=-1)
+    outside = (dev > params.settle_tolerance) & (t >= latch_ok)
+    idx = jnp.arange(t.shape[0])
+    last_out = jnp.max(jnp.where(outside, idx, -1))
+    k = jnp.clip(last_out, 0, t.shape[0] - 2)
+    drop = dev[k] - dev[k + 1]
+    frac = jnp.clip((dev[k] - params.settle_tolerance) / jnp.where(drop > 0, drop, 1.0), 0.0, 1.0)
+    t_exit = jnp.where(last_out >= 0, t[k] + frac * (t[k + 1] - t[k]), latch_ok)
+    stab = jnp.maximum(t_exit, latch_ok) - latch_ok
+
+    f_max = _soft_max_positive(result.contact_force_softmax[-1], result.softmax_temperature)
+    lock_max = _soft_max_positive(result.lock_torque_softmax[-1], result.softmax_temperature)
+    weights = _window_weights(t, latch_ok, params.impulse_window, window_width)
+    interval_impulse = jnp.sum(result.impulse[1:] - result.impulse[:-1], axis=-1)
+    impulse = jnp.sum(weights * interval_impulse)
+
+    def keep(value, plain_value):
+        return jnp.where(jnp.isnan(plain_value), nan, value)
+
+    return Indices(
+        latch_time=jnp.where(latched & ~result.failed, latch, nan),
+        stabilization_time=keep(stab, plain.stabilization_time),
+        max_contact_force=keep(f_max, plain.max_contact_force),
+        impulse_sum=keep(impulse, plain.impulse_sum),
+        max_lock_torque=keep(lock_max, plain.max_lock_torque),
+        status=plain.status,
     )

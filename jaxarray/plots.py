@@ -478,10 +478,6 @@ def plot_system_comparison(results: dict[str, SweepResult], out_dir: str | os.Pa
 # Surrogate errors and hierarchical optimization (jaxarray.optimize.hierarchical.Optimization)
 # ---------------------------------------------------------------------------------------------------------
 
-_K_LABEL = "spring stiffness K [N m/rad]"
-_THETA_LABEL = "residual preload θ_r [π rad]"
-
-
 def plot_surrogate_errors(errors: dict[str, dict[str, np.ndarray]], out_dir: str | os.PathLike,
                           stem: str = "surrogate_errors", accept: Sequence[float] = (0.05, 0.15),
                           title: str | None = None, formats: Sequence[str] = ("png",)) -> list[Path]:

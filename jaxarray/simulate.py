@@ -5,6 +5,14 @@ at each), the inner over time steps. Peak contact force, peak lock torque and th
 impulse are accumulated at every step, so indices computed from the samples do not miss
 short impacts. A run whose state turns non-finite or whose Newton correction stays above
 ``config.newton_tol`` is frozen and flagged with the time it failed.
+
+For the smooth indices (:func:`jaxarray.indices.smooth_indices`), when a ``softmax_temperature`` is
+given, the steps also accumulate a soft maximum of the contact force and of |lock torque| (the
+p-norm over all steps, p = 1 / ``softmax_temperature``, kept as a running log-sum-exp of
+``log(F) / temperature``) and the latch crossing times interpolated linearly within the crossing
+step (without one, the hot path does none of this and those outputs are NaN). ``checkpoint=True``
+rematerializes each output interval (``jax.checkpoint`` around the outer-scan body), so
+reverse-mode differentiation stores only the output-interval carries.
 """
 
 from __future__ import annotations
@@ -19,7 +27,7 @@ from jaxtyping import Array, Bool, Float
 from .config import Config
 from .integrators import AlphaState, GeneralizedAlpha
 from .integrators.generalized_alpha import StepProblem
-from .params import Design, Params, validate_design, validate_params
+from .params import Design, InvalidParameterError, Params, validate_design, validate_params
 from .system import ArraySystem, MechanismState
 
 __all__ = ["Result", "simulate"]
@@ -37,6 +45,11 @@ class Result(eqx.Module):
     latch_time: time each latch engaged [s] (NaN if never); failed: the run diverged;
     failure_time [s] (NaN if not failed); newton_correction: largest final Newton correction [m];
     newton_iterations: mean Newton iterations per step.
+    Smooth-index inputs: contact_force_softmax (n, j) [N] and lock_torque_softmax (n, h) [N m]:
+    the p-norm ``(sum_k x_k^p)^(1/p)`` over every step up to the sample (p = 1 / softmax_temperature;
+    it lies in [max_k x_k, N^(1/p) max_k x_k] for N steps); latch_time_interpolated (h,) [s]: the
+    time theta_i crosses its lock angle, linear within the crossing step (NaN if never);
+    softmax_temperature [-]. All four are NaN unless ``simulate`` was given a softmax_temperature.
     """
 
     t: Float[Array, " n"]
@@ -55,6 +68,10 @@ class Result(eqx.Module):
     failure_time: Float[Array, ""]
     newton_correction: Float[Array, ""]
     newton_iterations: Float[Array, ""]
+    contact_force_softmax: Float[Array, "n j"]
+    lock_torque_softmax: Float[Array, "n h"]
+    latch_time_interpolated: Float[Array, " h"]
+    softmax_temperature: Float[Array, ""]
 
 
 class _Carry(eqx.Module):
@@ -70,22 +87,42 @@ class _Carry(eqx.Module):
     lock: Float[Array, " h"]
     peak_lock: Float[Array, " h"]
     ccl: Float[Array, " l"]
+    theta: Float[Array, " h"]
+    latch_cross: Float[Array, " h"]
+    force_lse: Float[Array, " j"]
+    lock_lse: Float[Array, " h"]
+
+
+_LOG_FLOOR = 1e-300
+
+
+def _log_power(x, temperature):
+    """``log(x) / temperature`` with x floored at 1e-300 (so a zero force has a finite log)."""
+    return jnp.log(jnp.maximum(x, _LOG_FLOOR)) / temperature
 
 
 def _is_concrete(tree) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
 
 
-def simulate(params: Params, design: Design, config: Config | None = None) -> Result:
+def simulate(params: Params, design: Design, config: Config | None = None, *, checkpoint: bool = False,
+             softmax_temperature: float | None = None) -> Result:
     """Simulate one deployment. Values are validated first when they are concrete (not traced).
 
-    Compiles once per ``config`` (default: ``Config()``); vmap over any field of ``params`` or ``design``.
+    Compiles once per ``config`` (default: ``Config()``) and ``checkpoint``; vmap over any field of
+    ``params`` or ``design``. checkpoint: rematerialize each output interval in reverse mode (memory
+    ~ one carry per output sample instead of every step's residuals). softmax_temperature: 1/p of
+    the p-norm soft maxima in the Result [-] (> 0; e.g. 1e-3); None (default): no smooth outputs.
     """
     config = Config() if config is None else config
     if _is_concrete((params, design)):
         validate_params(params, n_hinges=config.n_panels)
         validate_design(design)
-    return _simulate(params, design, config)
+    if softmax_temperature is not None and _is_concrete(softmax_temperature):
+        t = float(softmax_temperature)
+        if not (t > 0 and t == t and t != float("inf")):
+            raise InvalidParameterError(f"softmax_temperature = {t!r} must be a finite number > 0")
+    return _simulate(params, design, config, checkpoint=checkpoint, softmax_temperature=softmax_temperature)
 
 
 def _problem(system: ArraySystem, params: Params, design: Design, mech: MechanismState) -> StepProblem:
@@ -110,8 +147,9 @@ def _joint_forces(system: ArraySystem, out, lam) -> Array:
     return jnp.sqrt(jnp.sum(pairs**2, axis=-1))
 
 
-@functools.partial(jax.jit, static_argnums=2)
-def _simulate(params: Params, design: Design, config: Config) -> Result:
+@functools.partial(jax.jit, static_argnums=2, static_argnames="checkpoint")
+def _simulate(params: Params, design: Design, config: Config, checkpoint: bool = False,
+              softmax_temperature: float | None = None) -> Result:
     system = ArraySystem(config)
     integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations,
                              max_iterations=config.newton_max_iterations, tol=config.newton_tol)
@@ -125,10 +163,16 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
     out0 = system.mechanism_output(q0, v0, mech0, params, design)
     f0 = _joint_forces(system, out0, alpha0.lam)
     zeros_j = jnp.zeros_like(f0)
+    smooth = softmax_temperature is not None
+    temp = jnp.asarray(softmax_temperature if smooth else jnp.nan, dtype)
+    hinge = lambda x: system.hinge_angles(x, params)  # noqa: E731
+    lock_angle = jnp.asarray(params.lock_angle)
     carry0 = _Carry(alpha=alpha0, mech=mech0, failed=jnp.array(False), failure_time=jnp.array(jnp.nan, dtype),
                     newton=jnp.zeros((), dtype), iterations=jnp.zeros((), dtype), force=f0, peak_force=f0,
                     impulse=zeros_j,
-                    lock=out0.lock_torque, peak_lock=jnp.abs(out0.lock_torque), ccl=out0.ccl_torque)
+                    lock=out0.lock_torque, peak_lock=jnp.abs(out0.lock_torque), ccl=out0.ccl_torque,
+                    theta=hinge(q0), latch_cross=mech0.latch_time, force_lse=_log_power(f0, temp),
+                    lock_lse=_log_power(jnp.abs(out0.lock_torque), temp))
 
     def one_step(matrix, carry: _Carry, step_index):
         t_new = (step_index + 1) * h
@@ -140,6 +184,21 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
         finite = jnp.all(jnp.isfinite(alpha.q) & jnp.isfinite(alpha.v)) & jnp.all(jnp.isfinite(force))
         ok = finite & (dq <= config.newton_tol) & ~carry.failed
         keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new, old)  # noqa: E731
+        if smooth:
+            theta = hinge(alpha.q)
+            crossed = ok & mech.engaged & ~carry.mech.engaged
+            rise = theta - carry.theta
+            safe = jnp.where(jnp.abs(rise) > 0, rise, 1.0)
+            frac = jnp.clip((lock_angle - carry.theta) / safe, 0.0, 1.0)
+            smooth_carry = dict(
+                theta=jnp.where(ok, theta, carry.theta),
+                latch_cross=jnp.where(crossed, t_new - h + frac * h, carry.latch_cross),
+                force_lse=jnp.where(ok, jnp.logaddexp(carry.force_lse, _log_power(force, temp)), carry.force_lse),
+                lock_lse=jnp.where(ok, jnp.logaddexp(carry.lock_lse, _log_power(jnp.abs(out.lock_torque), temp)),
+                                   carry.lock_lse))
+        else:
+            smooth_carry = dict(theta=carry.theta, latch_cross=carry.latch_cross, force_lse=carry.force_lse,
+                                lock_lse=carry.lock_lse)
         return _Carry(
             alpha=keep(alpha, carry.alpha),
             mech=keep(mech, carry.mech),
@@ -153,6 +212,7 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
             lock=jnp.where(ok, out.lock_torque, carry.lock),
             peak_lock=jnp.where(ok, jnp.maximum(carry.peak_lock, jnp.abs(out.lock_torque)), carry.peak_lock),
             ccl=jnp.where(ok, out.ccl_torque, carry.ccl),
+            **smooth_carry,
         )
 
     def sample(carry: _Carry):
@@ -162,12 +222,13 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
             phi=system.hub_angle(a.q), contact_force=carry.force, contact_force_peak=carry.peak_force,
             impulse=carry.impulse, lock_torque=carry.lock, lock_torque_peak=carry.peak_lock,
             ccl_torque=carry.ccl, energy=system.energy(a.q, a.v, carry.mech, params, design),
+            contact_force_softmax=jnp.exp(temp * carry.force_lse),
+            lock_torque_softmax=jnp.exp(temp * carry.lock_lse),
         )
 
     def one_output(carry: _Carry, k):
         # The iteration matrix holds the latch terms from the refresh on; a latch that will engage
         # within this output interval (at the current hinge speed) is counted as engaged already.
-        hinge = lambda x: system.hinge_angles(x, params)  # noqa: E731
         theta, theta_dot = jax.jvp(hinge, (carry.alpha.q,), (carry.alpha.v,))
         reach = theta + jnp.maximum(theta_dot, 0.0) * (nsub * h) >= jnp.asarray(params.lock_angle)
         mech_j = eqx.tree_at(lambda m: m.engaged, carry.mech, carry.mech.engaged | reach)
@@ -178,7 +239,8 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
         return carry, sample(carry)
 
     first = sample(carry0)
-    final, samples = jax.lax.scan(one_output, carry0, jnp.arange(config.n_outputs))
+    body = jax.checkpoint(one_output) if checkpoint else one_output
+    final, samples = jax.lax.scan(body, carry0, jnp.arange(config.n_outputs))
     series = {key: jnp.concatenate([first[key][None], samples[key]]) for key in first}
     return Result(
         t=jnp.arange(config.n_outputs + 1) * (nsub * h),
@@ -187,5 +249,7 @@ def _simulate(params: Params, design: Design, config: Config) -> Result:
         failure_time=final.failure_time,
         newton_correction=final.newton,
         newton_iterations=final.iterations / config.n_steps,
+        latch_time_interpolated=final.latch_cross if smooth else jnp.full_like(final.latch_cross, jnp.nan),
+        softmax_temperature=temp,
         **series,
     )

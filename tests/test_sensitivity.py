@@ -1,0 +1,264 @@
+"""Smooth indices and their autodiff sensitivities (jaxarray.indices.smooth_indices, jaxarray.sensitivity).
+
+References are independent of the code under test: the plain indices with analytic bounds on the
+smoothing, and central finite differences of the SAME smoothed model. Short rigid runs (0.3 s)
+with small lock angles, so both latches engage (at ~0.16 s and ~0.22 s) and the impulse window
+(0.05 s) and the settling fit inside the horizon.
+"""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxarray as ja
+from jaxarray.indices import smooth_indices
+from jaxarray.sensitivity import INDEX_NAMES, compare_with_surrogate, sensitivity, sensitivity_report
+
+DESIGN = ja.Design(0.5, 2.5 * math.pi)
+BASE = ja.Params(lock_angle=(0.01 * math.pi, 0.02 * math.pi), impulse_window=0.05, settle_tolerance=6e-3)
+# Widest admissible smoothing: the contact width is c/10 (wider ones push a centred journal out, see
+# docs/sensitivity.md), the friction, latch and hysteresis corners 1000x, 1000x and 100x the defaults.
+WIDE = BASE.replace(contact_width=5e-6, normal_epsilon=1e-7, friction_width=1e-2, latch_width=1e-2,
+                    hysteresis_width=1e-1)
+IDEAL = ja.Config(system="rigid", joints="ideal", t_end=0.3, newton_max_iterations=3)
+CLEARANCE = ja.Config(system="rigid", joints="clearance", t_end=0.3, newton_max_iterations=3)
+WRT_IDEAL = ("stiffness", "residual_preload", "latch_stiffness")
+WRT_CLEARANCE = ("stiffness", "residual_preload")
+
+
+def _run_fn(config, wrt):
+    """(x, params, temperature) -> Result at the design and params with ``wrt`` set to x (public API)."""
+
+    @jax.jit
+    def run(x, params, temperature):
+        changes = {n: x[i] for i, n in enumerate(wrt)}
+        design = ja.Design(changes.pop("stiffness", DESIGN.stiffness),
+                           changes.pop("residual_preload", DESIGN.residual_preload))
+        return ja.simulate(params.replace(**changes), design, config, softmax_temperature=temperature)
+
+    return run
+
+
+def _x0(params, wrt):
+    return np.array([float(getattr(DESIGN if n in ("stiffness", "residual_preload") else params, n)) for n in wrt])
+
+
+def _central(run, params, wrt, x0, k, rel):
+    """Central difference of the smooth indices in parameter k, step rel times the parameter's scale
+    (the clearance R_B - R_J for bearing_radius: it sets the contact, R_B itself is 200x larger);
+    also whether the plain latch steps stayed the same."""
+    e = np.zeros_like(x0)
+    scale = float(params.clearance) if wrt[k] == "bearing_radius" else abs(x0[k])
+    e[k] = rel * scale
+    out = []
+    for x in (x0 + e, x0 - e):
+        p = params.replace(**{n: x[i] for i, n in enumerate(wrt) if n not in ("stiffness", "residual_preload")})
+        r = run(x, params, 1e-3)
+        idx = smooth_indices(r, p)
+        out.append((np.array([float(getattr(idx, n)) for n in INDEX_NAMES]), np.asarray(r.latch_time)))
+    (yp, lp), (ym, lm) = out
+    return (yp - ym) / (2 * e[k]), bool(np.all(lp == lm))
+
+
+@pytest.fixture(scope="module")
+def ideal_fn():
+    return _run_fn(IDEAL, WRT_IDEAL)
+
+
+@pytest.fixture(scope="module")
+def clearance_fn():
+    return _run_fn(CLEARANCE, WRT_CLEARANCE)
+
+
+@pytest.fixture(scope="module")
+def ideal_run(ideal_fn):
+    r = ideal_fn(_x0(BASE, WRT_IDEAL), BASE, 1e-3)
+    return r, ja.compute_indices(r, BASE), smooth_indices(r, BASE)
+
+
+@pytest.fixture(scope="module")
+def ideal_forward():
+    return sensitivity(BASE, DESIGN, IDEAL, wrt=WRT_IDEAL, mode="forward")
+
+
+@pytest.fixture(scope="module")
+def clearance_forward():
+    return sensitivity(WIDE, DESIGN, CLEARANCE, wrt=WRT_CLEARANCE, mode="forward")
+
+
+def _check_bounds(r, plain, smooth, config):
+    """The analytic bounds of smooth_indices' docstring."""
+    assert plain.status == smooth.status == 0
+    dt, dt_out = config.dt, config.output_interval
+    d_latch = float(smooth.latch_time - plain.latch_time)
+    assert -dt < d_latch <= 1e-4 * math.log(2) + 1e-15
+    d_stab = float(smooth.stabilization_time - plain.stabilization_time)
+    assert -dt_out - 1e-4 * math.log(2) - 1e-12 <= d_stab <= dt + 1e-12
+    n = config.n_steps + 1
+    for name, count in (("max_contact_force", 2), ("max_lock_torque", 2)):
+        ratio = float(getattr(smooth, name) / getattr(plain, name))
+        assert 1.0 - 1e-12 <= ratio <= (n * count) ** 1e-3
+    # |I_s - I_p| <= F_bar * 2 (|T_s - T_p| + 2 s ln 2): a shifted and sigmoid-smoothed window edge,
+    # F_bar the largest interval-mean total force (the plain index takes F constant per interval).
+    f_bar = float(jnp.max(jnp.sum(jnp.diff(r.impulse, axis=0), axis=-1)) / dt_out)
+    bound = f_bar * 2 * (abs(d_latch) + 2 * 1e-3 * math.log(2))
+    assert abs(float(smooth.impulse_sum - plain.impulse_sum)) <= bound
+
+
+def test_smooth_indices_within_analytic_bounds_of_plain_ideal(ideal_run):
+    _check_bounds(*ideal_run, IDEAL)
+
+
+def test_smooth_impulse_tends_to_the_interpolated_window_as_its_width_vanishes(ideal_run):
+    """s -> 0: the sigmoid window becomes the plain index's window [T_l, T_l + W], placed at the
+    smooth latch time, on the cumulative impulse interpolated linearly (computed here with jnp.interp)."""
+    r, _, smooth = ideal_run
+    t_l = float(smooth.latch_time)
+    total = np.sum(np.asarray(r.impulse), axis=-1)
+    t = np.asarray(r.t)
+    ref = np.interp(t_l + float(BASE.impulse_window), t, total) - np.interp(t_l, t, total)
+    sharp = smooth_indices(r, BASE, window_width=1e-9)
+    assert float(sharp.impulse_sum) == pytest.approx(ref, rel=1e-9)
+
+
+def test_soft_max_tends_to_the_plain_peak_as_the_temperature_falls(ideal_fn):
+    r = ideal_fn(_x0(BASE, WRT_IDEAL), BASE, 1e-5)
+    plain, smooth = ja.compute_indices(r, BASE), smooth_indices(r, BASE)
+    bound = (2 * (IDEAL.n_steps + 1)) ** 1e-5
+    for name in ("max_contact_force", "max_lock_torque"):
+        assert 1.0 - 1e-12 <= float(getattr(smooth, name) / getattr(plain, name)) <= bound
+
+
+def test_smooth_indices_within_analytic_bounds_of_plain_clearance(clearance_fn):
+    r = clearance_fn(_x0(WIDE, WRT_CLEARANCE), WIDE, 1e-3)
+    _check_bounds(r, ja.compute_indices(r, WIDE), smooth_indices(r, WIDE), CLEARANCE)
+
+
+def _compare(jac, fd, x0, values, rtol):
+    """Relative agreement where the elasticity |dI/dp p / I| is >= 1e-3; below that the FD's round-off
+    dominates and the elasticities are compared absolutely (1e-7)."""
+    scale = x0[None, :] / np.abs(values)[:, None]
+    big = np.abs(fd * scale) >= 1e-3
+    assert np.all(np.abs(jac - fd)[big] <= rtol * np.abs(fd)[big]), (jac, fd)
+    assert np.all(np.abs((jac - fd) * scale)[~big] <= 1e-7), (jac, fd)
+
+
+def test_forward_gradient_matches_central_differences_ideal_joints(ideal_forward, ideal_fn):
+    x0 = _x0(BASE, WRT_IDEAL)
+    jac, values = np.asarray(ideal_forward.jacobian), np.asarray(ideal_forward.values)
+    assert np.all(np.isfinite(values))
+    for rel in (1e-6, 1e-5):
+        fd = np.zeros_like(jac)
+        for k in range(len(WRT_IDEAL)):
+            fd[:, k], same_steps = _central(ideal_fn, BASE, WRT_IDEAL, x0, k, rel)
+            # The latch engages at the first step past its angle: a difference across a change of
+            # that step would see the jump, not the derivative of the (piecewise smooth) model.
+            assert same_steps
+        _compare(jac, fd, x0, values, 1e-4)
+
+
+def test_forward_gradient_matches_central_differences_clearance_joints(clearance_forward, clearance_fn):
+    """Wide-smoothing clearance joints through the latching impacts. The reference is the Richardson
+    extrapolation (4 D(h/2) - D(h)) / 3 of central differences (error O(h^4)), with h scaled to the
+    elasticity E = dI/dp p / I: F_max has |E| ~ 300 in K and its central difference's h^2 error is
+    ~2e-3 at h = 1e-6 K, while the other indices (|E| < 3) are round-off limited at small h (the
+    impacts amplify round-off). So h = 2e-7 where |E| > 30, else 2e-6. (Derivatives in the radii are
+    not checked here: see docs/sensitivity.md.)"""
+    x0 = _x0(WIDE, WRT_CLEARANCE)
+    jac, values = np.asarray(clearance_forward.jacobian), np.asarray(clearance_forward.values)
+    assert np.all(np.isfinite(values))
+    rich = {}
+    for h in (2e-6, 2e-7):
+        r = np.zeros_like(jac)
+        for k in range(len(WRT_CLEARANCE)):
+            d1, same1 = _central(clearance_fn, WIDE, WRT_CLEARANCE, x0, k, h)
+            d2, same2 = _central(clearance_fn, WIDE, WRT_CLEARANCE, x0, k, h / 2)
+            assert same1 and same2
+            r[:, k] = (4 * d2 - d1) / 3
+        rich[h] = r
+    elasticity = rich[2e-6] * x0[None, :] / np.abs(values)[:, None]
+    fd = np.where(np.abs(elasticity) > 30, rich[2e-7], rich[2e-6])
+    _compare(jac, fd, x0, values, 1e-4)
+
+
+def test_forward_and_reverse_modes_agree(ideal_forward):
+    rev = sensitivity(BASE, DESIGN, IDEAL, wrt=WRT_IDEAL, mode="reverse")
+    assert rev.mode == "reverse" and ideal_forward.mode == "forward"
+    np.testing.assert_allclose(np.asarray(rev.jacobian), np.asarray(ideal_forward.jacobian), rtol=1e-8, atol=0)
+    # two XLA programs (jvp and vjp) sum in other orders: the values agree to round-off, not bitwise
+    np.testing.assert_allclose(np.asarray(rev.values), np.asarray(ideal_forward.values), rtol=1e-10)
+
+
+@pytest.mark.parametrize("wrt, fragment", [
+    (("stiffness", "frobnication"), "'frobnication' is not a Design or Params field"),
+    (("lock_angle",), "'lock_angle' is a per-hinge (vector) field"),
+    (("friction", "friction"), "names a parameter twice"),
+    ((), "wrt is empty"),
+])
+def test_bad_wrt_is_rejected_with_the_name_and_allowed_names(wrt, fragment):
+    with pytest.raises(ja.InvalidParameterError) as err:
+        sensitivity(BASE, DESIGN, IDEAL, wrt=wrt)
+    assert fragment in str(err.value)
+    if wrt and "twice" not in fragment:
+        assert "allowed names: stiffness, residual_preload, hub_side" in str(err.value)
+
+
+def test_reverse_mode_with_an_adaptive_newton_loop_is_rejected():
+    with pytest.raises(ja.InvalidParameterError, match="newton_max_iterations == newton_iterations"):
+        sensitivity(BASE, DESIGN, ja.Config(system="rigid", joints="ideal", t_end=0.3), mode="reverse")
+
+
+def test_report_is_json_ready_and_matches_the_sensitivity(ideal_forward):
+    report = sensitivity_report(BASE, DESIGN, IDEAL, wrt=WRT_IDEAL, mode="forward")
+    json.dumps(report, allow_nan=False)
+    assert report["wrt"] == list(WRT_IDEAL)
+    assert set(report["gradient"]) == set(INDEX_NAMES)
+    jac = np.asarray(ideal_forward.jacobian)
+    for i, name in enumerate(INDEX_NAMES):
+        assert report["gradient"][name] == {p: float(jac[i, k]) for k, p in enumerate(WRT_IDEAL)}
+    assert report["units"]["max_contact_force"]["stiffness"] == "N per N m/rad"
+
+
+def test_surrogate_comparison_rows(ideal_forward, monkeypatch):
+    """The surrogate of an exactly linear index has gradient = the slope; against the simulated one."""
+    from jaxarray import sensitivity as sens_mod
+
+    k = np.repeat([0.4, 0.5, 0.6], 3)
+    th = np.tile([2.0, 2.5, 3.0], 3) * math.pi
+    jac = np.asarray(ideal_forward.jacobian)
+    vals = np.asarray(ideal_forward.values)
+    indices = {n: vals[i] + jac[i, 0] * (k - 0.5) + jac[i, 1] * (th - 2.5 * math.pi) for i, n in enumerate(INDEX_NAMES)}
+    sweep = ja.SweepResult(designs={"stiffness": k, "residual_preload": th}, varied={}, indices=indices,
+                           status=np.zeros(9, int), failure_time=np.full(9, np.nan),
+                           hinge_latch_time=np.zeros((9, 2)), newton_iterations=np.zeros(9),
+                           newton_correction=np.zeros(9), params=BASE, config=IDEAL)
+    monkeypatch.setattr(sens_mod, "sensitivity", lambda *a, **kw: ideal_forward)
+    rows = compare_with_surrogate(sweep, designs=[(0.5, 2.5 * math.pi)])
+    assert len(rows) == len(INDEX_NAMES)
+    for row in rows:
+        i = INDEX_NAMES.index(row["index"])
+        assert row["d_dK_sim"] == float(jac[i, 0])
+        assert row["d_dK_surrogate"] == pytest.approx(jac[i, 0], rel=1e-6, abs=1e-9 * abs(jac[i, 0]) + 1e-12)
+        assert row["d_dtheta_r_surrogate"] == pytest.approx(jac[i, 1], rel=1e-6, abs=1e-12)
+
+
+def test_cli_sensitivity_prints_the_gradients_as_json(capsys):
+    from jaxarray.cli import main, parse_set
+
+    sets = ["--set", "lock_angle=0.01pi,0.02pi", "--set", "impulse_window=0.05", "--set", "settle_tolerance=6e-3"]
+    opts = ["--system", "rigid", "--joints", "ideal", "--t-end", "0.3", "--stiffness", "0.5",
+            "--residual-preload", "2.5pi", "--wrt", "stiffness,latch_stiffness", *sets]
+    assert main(["sensitivity", *opts, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert list(out) == list(INDEX_NAMES)
+    assert all(list(v) == ["stiffness", "latch_stiffness"] for v in out.values())
+    params, _ = parse_set([s for s in sets if s != "--set"])
+    ref = sensitivity_report(params, DESIGN, ja.Config(system="rigid", joints="ideal", t_end=0.3),
+                             wrt=("stiffness", "latch_stiffness"))
+    assert out == ref["gradient"]
+    assert main(["sensitivity", *opts, "--wrt", "stiffnes"]) == 2  # the last --wrt wins
+    assert "stiffnes" in capsys.readouterr().err
