@@ -111,8 +111,11 @@ def test_unpivoted_solve_matches_lapack():
         np.testing.assert_allclose(m @ x, rhs, atol=1e-9 * np.abs(m).max() * np.abs(x).max())
 
 
+@pytest.mark.slow
 def test_gradient_through_a_short_run_matches_finite_differences():
-    """d theta_1(T) / d K by reverse mode (fixed Newton count) against a central difference."""
+    """d theta_1(T) / d K by reverse mode (fixed Newton count) against a central difference. Slow
+    (24 s, mostly compiling the reverse pass); tests/test_sensitivity.py checks forward and reverse
+    mode against finite differences by default."""
     config = ja.Config(system="rigid", joints="ideal", t_end=0.02, dt=1e-3, output_interval=1e-2,
                        newton_max_iterations=3)
     params = ja.Params()
