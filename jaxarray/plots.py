@@ -564,7 +564,12 @@ def plot_pareto_front(opt, out_dir: str | os.PathLike, formats: Sequence[str] = 
         ia, ib = names.index(a), names.index(b)
         ax.plot(rd.front.f[:, ia], rd.front.f[:, ib], "o", ms=4, color="tab:blue", label="Pareto front (surrogate)")
         if v is not None:
-            ax.plot(v.simulated[a], v.simulated[b], "x", color="tab:red", label="verified design (simulation)")
+            pareto = np.array([r != "region" for r in v.role])
+            ax.plot(v.simulated[a][pareto], v.simulated[b][pareto], "x", color="tab:red",
+                    label="verified front design (simulation)")
+            if (~pareto).any():
+                ax.plot(v.simulated[a][~pareto], v.simulated[b][~pareto], "+", color="tab:purple",
+                        label="verified region design (simulation)")
         ax.plot(c.predicted[a], c.predicted[b], "*", ms=12, color="gold", mec="k", label="optimum (surrogate)")
         ax.set_xlabel(_index_label(a))
         ax.set_ylabel(_index_label(b))
@@ -627,9 +632,13 @@ def plot_redesign(opt, out_dir: str | os.PathLike, reference: tuple[str, Sequenc
     ax.plot(rd.front.x[:, 0], rd.front.x[:, 1], "o", ms=3, color="0.7", label="Pareto design")
     xs = np.array([c.x for c in rd.choices])
     ax.plot(xs[:, 0], xs[:, 1], "-", color="tab:red", lw=1)
+    groups: dict[tuple[float, float], list[float]] = {}
     for c in rd.choices:
-        ax.plot(*c.x, "o", color="tab:red", ms=6)
-        ax.annotate(f"T_s weight ×{c.ts_factor:g}", c.x, textcoords="offset points", xytext=(5, 4), fontsize=7)
+        groups.setdefault((round(float(c.x[0]), 9), round(float(c.x[1]), 9)), []).append(c.ts_factor)
+    for x, factors in groups.items():
+        ax.plot(*x, "o", color="tab:red", ms=6)
+        ax.annotate("T_s weight ×" + ", ".join(f"{f:g}" for f in factors), x, textcoords="offset points",
+                    xytext=(5, 4), fontsize=7)
     if reference is not None:
         ax.plot(*reference[1], "*", ms=14, color="gold", mec="k", label=reference[0])
     _latch_contours(ax, opt, rd)
