@@ -613,17 +613,14 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def _print_optimum(opt, wall: float) -> None:
-    from .results import INDEX_NAMES, INDEX_UNITS
+    from .results import INDEX_NAMES, INDEX_UNITS, _simulated_at
 
     c = opt.choice
     v = opt.final.verification
     print(f"jaxarray optimize: {opt.system} panels, {opt.joints} joints; {len(opt.rounds)} round(s), "
           f"{len(opt.final.front.x)} Pareto design(s); wall time {wall:.1f} s")
     print(f"  optimum K = {c.x[0]:.4g} N m/rad, theta_r = {c.x[1]:.4g}pi")
-    sim = None
-    if v is not None:
-        i = int(np.argmin(np.linalg.norm(v.x - c.x, axis=1)))
-        sim = {k: float(v.simulated[k][i]) for k in INDEX_NAMES}
+    sim = _simulated_at(opt.final, c.x)
     for k in INDEX_NAMES:
         line = f"  {k:<20} surrogate {c.predicted[k]:.5g} {INDEX_UNITS[k]}"
         if sim is not None:

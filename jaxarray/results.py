@@ -46,7 +46,7 @@ from .simulate import Result
 
 __all__ = ["save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep", "load_sweep", "write_csv",
            "atomic_open", "INDEX_NAMES", "INDEX_UNITS", "SERIES_NAMES", "PER_DESIGN_NAMES", "save_optimization",
-           "optimization_summary", "optimization_markdown"]
+           "optimization_summary", "optimization_markdown", "write_table"]
 
 #: The evaluation indices stored per design, in table order.
 INDEX_NAMES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
@@ -287,7 +287,9 @@ _X_NAMES = ("stiffness", "residual_preload_pi")
 _X_UNITS = {"stiffness": "N m/rad", "residual_preload_pi": "pi rad"}
 
 
-def _csv(path: Path, header: list[str], rows: list[list[Any]]) -> Path:
+def write_table(path: str | os.PathLike, header: list[str], rows: list[list[Any]]) -> Path:
+    """A CSV table written atomically; None, NaN and inf become empty cells."""
+    path = Path(path)
     with atomic_open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
@@ -322,7 +324,8 @@ def optimization_summary(opt: Any) -> dict[str, Any]:
                                 "asa_coverage": rd.region.coverage, "asa_samples": int(len(rd.region.feasible)),
                                 "asa_feasible": int(rd.region.feasible.sum())},
             "pareto_front": {"x": rd.front.x, "f": rd.front.f, "latch_time": rd.front.latch_time},
-            "choices": [{"ts_factor": c.ts_factor, "weights": list(c.weights), "x": c.x, "predicted": c.predicted}
+            "choices": [{"ts_factor": c.ts_factor, "weights": list(c.weights), "x": c.x, "predicted": c.predicted,
+                         "simulated": _simulated_at(rd, c.x)}
                         for c in rd.choices],
             "verification": None if v is None else {
                 "x": v.x, "role": v.role, "predicted": v.predicted, "simulated": v.simulated,
@@ -366,6 +369,8 @@ def save_optimization(path: str | os.PathLike, opt: Any, reference: dict[str, An
     being another system's ``optimization.json``); ``pareto_front.csv``; ``verification.csv`` (every
     round); ``feasible_samples.csv`` (layer-1 ASA samples of the final round); ``tables.md``.
     """
+    from .optimize.hierarchical import distance_between
+
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
     summary = optimization_summary(opt)
@@ -380,21 +385,22 @@ def save_optimization(path: str | os.PathLike, opt: Any, reference: dict[str, An
     for k in INDEX_NAMES:
         p, s = opt.choice.predicted[k], sim.get(k)
         rows.append([_head(k), p, s, None if s in (None, 0) else abs(p - s) / abs(s)])
-    files["optimum"] = _csv(path / "optimum.csv", ["quantity", "surrogate", "simulation", "relative_error"], rows)
+    files["optimum"] = write_table(path / "optimum.csv", ["quantity", "surrogate", "simulation", "relative_error"],
+                                   rows)
 
     ref_x = None if reference is None else np.asarray(reference["optimum"]["x"], float)
     rows = []
     for c in rd.choices:
         s = _simulated_at(rd, c.x) or {}
-        dist = None if ref_x is None else float(np.linalg.norm((c.x - ref_x) / (opt.upper - opt.lower)))
+        dist = None if ref_x is None else distance_between(c.x, ref_x, opt.lower, opt.upper)
         rows.append([c.ts_factor, *c.weights, *c.x, *(c.predicted[k] for k in objectives),
                      *(s.get(k) for k in objectives), dist])
     header = (["ts_weight_factor"] + [f"weight_{k}" for k in objectives] + [_head(n) for n in _X_NAMES]
               + [f"surrogate_{_head(k)}" for k in objectives] + [f"simulation_{_head(k)}" for k in objectives]
               + ["distance_to_reference_optimum [-]"])
-    files["redesign"] = _csv(path / "redesign.csv", header, rows)
+    files["redesign"] = write_table(path / "redesign.csv", header, rows)
 
-    files["pareto"] = _csv(path / "pareto_front.csv",
+    files["pareto"] = write_table(path / "pareto_front.csv",
                            [_head(n) for n in _X_NAMES] + [_head(k) for k in objectives] + ["surrogate_latch_time [s]"],
                            [[*x, *f, t] for x, f, t in zip(rd.front.x, rd.front.f, rd.front.latch_time, strict=True)])
     rows = []
@@ -407,8 +413,8 @@ def save_optimization(path: str | os.PathLike, opt: Any, reference: dict[str, An
             rows.append([r.number, v.role[i], *v.x[i], int(v.status[i]), *vals])
     header = (["round", "role"] + [_head(n) for n in _X_NAMES] + ["status"]
               + [f"{p}_{_head(k)}" for k in INDEX_NAMES for p in ("surrogate", "simulation", "relerr")])
-    files["verification"] = _csv(path / "verification.csv", header, rows)
-    files["samples"] = _csv(path / "feasible_samples.csv",
+    files["verification"] = write_table(path / "verification.csv", header, rows)
+    files["samples"] = write_table(path / "feasible_samples.csv",
                             [_head(n) for n in _X_NAMES] + ["surrogate_latch_time [s]", "feasible"],
                             [[*x, t, int(f)] for x, t, f in zip(rd.region.samples, rd.region.latch_time,
                                                                  rd.region.feasible, strict=True)])
@@ -429,6 +435,8 @@ def _fmt(v: Any, digits: int = 4) -> str:
 def optimization_markdown(summary: dict[str, Any], reference: dict[str, Any] | None = None) -> str:
     """Markdown tables of an :func:`optimization_summary`: the optimum (Tables 2/3), the T_s-weight
     redesign (Table 4; distance to ``reference``'s optimum when given), the verification rounds."""
+    from .optimize.hierarchical import distance_between
+
     system, objectives = summary["system"], summary["objectives"]
     final = summary["rounds"][-1]
     out = [f"# Hierarchical optimization: {system} system ({summary['joints']} joints)", ""]
@@ -454,20 +462,13 @@ def optimization_markdown(summary: dict[str, Any], reference: dict[str, Any] | N
     ref = "" if reference is None else f" | distance to the {reference['system']} optimum"
     out += ["| T_s weight factor | weights | K [N m/rad] | θ_r [π] | " + " | ".join(
         f"{k} (sur./sim.)" for k in objectives) + ref + " |", "|---" * (4 + len(objectives) + bool(reference)) + "|"]
-    v = final["verification"]
     for c in final["choices"]:
-        s = {}
-        if v is not None:
-            d = np.linalg.norm(np.asarray(v["x"], float) - np.asarray(c["x"], float), axis=1)
-            i = int(np.argmin(d))
-            if d[i] < 1e-12:
-                s = {k: v["simulated"][k][i] for k in objectives}
+        s = c["simulated"] or {}
         cells = [_fmt(c["ts_factor"]), "/".join(f"{w:.2f}" for w in c["weights"]), _fmt(c["x"][0]), _fmt(c["x"][1])]
         cells += [f"{_fmt(c['predicted'][k])} / {_fmt(s.get(k))}" for k in objectives]
         if reference is not None:
-            lo, hi = np.asarray(summary["lower"]), np.asarray(summary["upper"])
-            d = (np.asarray(c["x"]) - np.asarray(reference["optimum"]["x"])) / (hi - lo)
-            cells.append(_fmt(np.linalg.norm(d), 3))
+            cells.append(_fmt(distance_between(c["x"], reference["optimum"]["x"], summary["lower"],
+                                               summary["upper"]), 3))
         out.append("| " + " | ".join(cells) + " |")
     out += ["", "## Verification of the surrogates (full-model re-simulation)", "",
             "| round | designs | largest scaled error | " + " | ".join(f"max rel. err. {k}" for k in

@@ -701,18 +701,10 @@ def sensitivity_ranking(study: RobustStudy) -> dict[str, dict[str, list[str]]]:
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> Path:
-    import csv
-
-    from .results import atomic_open
+    from .results import write_table
 
     header = list(dict.fromkeys(k for r in rows for k in r))
-    with atomic_open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for r in rows:
-            v = [r.get(h) for h in header]
-            w.writerow(["" if (x is None or (isinstance(x, float) and not math.isfinite(x))) else x for x in v])
-    return path
+    return write_table(path, header, [[r.get(h) for h in header] for r in rows])
 
 
 def robust_report(study: RobustStudy, out_dir: str | Path, *, figures: bool = True) -> dict[str, Path]:
