@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 import jaxarray as ja
+from jaxarray.findings import check
 from jaxarray.plots import plot_response_surfaces, plot_series_by_preload, plot_system_comparison
 from jaxarray.results import PER_DESIGN_NAMES, SweepResult, jsonable
 from jaxarray.sweeps import design_grid, sweep
@@ -43,128 +43,6 @@ FLEXIBLE_ONLY = ("panel_damping", "panel_modulus")
 FACTORS = (0.2, 5.0)
 ABSOLUTE = {"restitution": (0.5, 1.0), "latch_free_play": (0.005, 0.02), "friction": (0.0, 0.3),
             "panel_damping": (1e-4, 1e-5)}
-
-
-def _rank(x: np.ndarray) -> np.ndarray:
-    return np.argsort(np.argsort(x)).astype(float)
-
-
-def spearman(x: np.ndarray, y: np.ndarray) -> float:
-    """Spearman rank correlation over the finite pairs (NaN if fewer than 3)."""
-    ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 3:
-        return float("nan")
-    rx, ry = _rank(x[ok]), _rank(y[ok])
-    return float(np.corrcoef(rx, ry)[0, 1])
-
-
-def monotone_fraction(grid: np.ndarray, decreasing: bool) -> float:
-    """Fraction of adjacent grid pairs (along K and along theta_r) that move the stated way."""
-    diffs = np.concatenate([np.diff(grid, axis=0).ravel(), np.diff(grid, axis=1).ravel()])
-    diffs = diffs[np.isfinite(diffs)]
-    if diffs.size == 0:
-        return float("nan")
-    return float(np.mean(diffs < 0 if decreasing else diffs > 0))
-
-
-def driving_torque(r: SweepResult) -> np.ndarray:
-    """Spring 1's torque at its lock angle, K * theta_r [N m] (what is left to drive the latch)."""
-    return r.designs["stiffness"] * r.designs["residual_preload"]
-
-
-def ccl_unsettled(r: SweepResult) -> np.ndarray:
-    """RMS of the cable-loop torque about its final value over the impulse window after latching [N m]."""
-    if r.series is None:
-        return np.full(len(r), np.nan)
-    t = r.series["t"]
-    out = np.full(len(r), np.nan)
-    window = float(np.asarray(r.params.impulse_window))
-    for i, tl in enumerate(r.indices["latch_time"]):
-        if np.isfinite(tl):
-            sel = (t >= tl) & (t <= tl + window)
-            c = r.series["ccl_torque"][i, sel, 0]
-            out[i] = float(np.sqrt(np.mean((c - r.series["ccl_torque"][i, -1, 0]) ** 2)))
-    return out
-
-
-def check(finding: int, res: dict[str, SweepResult]) -> dict:
-    """Criterion and numbers of one finding for sweeps ``res`` (by system) over one grid."""
-    f, r = res.get("flexible"), res.get("rigid")
-    if finding == 1:
-        nums = {s: {"decreasing_pairs": monotone_fraction(res[s].grid("latch_time"), True),
-                    "first_step_drop_s": float(np.nanmean(-np.diff(res[s].grid("latch_time"), axis=1)[:, 0])),
-                    "last_step_drop_s": float(np.nanmean(-np.diff(res[s].grid("latch_time"), axis=1)[:, -1]))}
-                for s in SYSTEMS}
-        holds = all(nums[s]["decreasing_pairs"] == 1.0 and nums[s]["last_step_drop_s"] < nums[s]["first_step_drop_s"]
-                    for s in SYSTEMS)
-        rule = "latch time decreases between every pair of neighbouring designs (in K and in theta_r), " \
-               "and its drop along theta_r shrinks (flattens) from the first to the last step, both systems"
-    elif finding == 2:
-        ts = r.indices["stabilization_time"]
-        nums = {"spearman_K": spearman(r.designs["stiffness"], ts),
-                "spearman_theta_r": spearman(r.designs["residual_preload"], ts),
-                "decreasing_pairs": monotone_fraction(r.grid("stabilization_time"), True)}
-        holds = nums["spearman_K"] < 0 and nums["spearman_theta_r"] < 0
-        rule = "rigid T_s has negative rank correlation with both K and theta_r"
-    elif finding == 3:
-        fm = r.indices["max_contact_force"]
-        i = int(np.nanargmax(fm))
-        k, tr = float(r.designs["stiffness"][i]), float(r.designs["residual_preload"][i] / math.pi)
-        ccl = ccl_unsettled(r)
-        nums = {"spearman_torque": spearman(driving_torque(r), fm), "worst_K": k, "worst_theta_r_pi": tr,
-                "worst_F_max_N": float(fm[i]), "ccl_rms_at_worst_Nm": float(ccl[i]),
-                "ccl_rms_median_Nm": float(np.nanmedian(ccl))}
-        in_region = 0.1 <= k <= 0.25 + 1e-9 and 0.5 <= tr <= 1.0 + 1e-9
-        tied = np.isfinite(ccl[i]) and ccl[i] >= 2 * np.nanmedian(ccl)
-        holds = abs(nums["spearman_torque"]) < 0.9 and in_region and bool(tied)
-        nums.update(non_monotone=abs(nums["spearman_torque"]) < 0.9, worst_in_region=in_region, ccl_tied=bool(tied))
-        rule = "rigid F_max is not monotone in K theta_r (|Spearman| < 0.9), its maximum lies in K in [0.1, 0.25], " \
-               "theta_r in [0.5, 1] pi, and there the CCL torque RMS after latching is >= 2x the median"
-    elif finding == 4:
-        nums = {s: {"spearman_torque": spearman(driving_torque(res[s]), res[s].indices["max_lock_torque"]),
-                    "increasing_pairs": monotone_fraction(res[s].grid("max_lock_torque"), False)} for s in SYSTEMS}
-        holds = all(nums[s]["increasing_pairs"] == 1.0 for s in SYSTEMS)
-        rule = "max lock torque increases between every pair of neighbouring designs, both systems"
-    elif finding == 5:
-        d = f.indices["latch_time"] - r.indices["latch_time"]
-        nums = {"fraction_flexible_earlier": float(np.mean(d[np.isfinite(d)] < 0)),
-                "median_difference_s": float(np.nanmedian(d))}
-        holds = nums["fraction_flexible_earlier"] == 1.0
-        rule = "T_l(flexible) < T_l(rigid) for every design"
-    elif finding == 6:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            q = f.indices["stabilization_time"] / r.indices["stabilization_time"]
-        q = q[np.isfinite(q)]
-        nums = {"median_ratio": float(np.median(q)) if q.size else float("nan"),
-                "min_ratio": float(np.min(q)) if q.size else float("nan"),
-                "flexible_median_s": float(np.nanmedian(f.indices["stabilization_time"])),
-                "rigid_median_s": float(np.nanmedian(r.indices["stabilization_time"]))}
-        holds = bool(q.size) and nums["median_ratio"] >= 3.0
-        rule = "median T_s(flexible) / T_s(rigid) >= 3"
-    elif finding == 7:
-        q = f.indices["impulse_sum"] / r.indices["impulse_sum"]
-        q = q[np.isfinite(q)]
-        nums = {"median_ratio": float(np.median(q)) if q.size else float("nan"),
-                "range": [float(np.min(q)), float(np.max(q))] if q.size else None,
-                "flexible_median_Ns": float(np.nanmedian(f.indices["impulse_sum"])),
-                "rigid_median_Ns": float(np.nanmedian(r.indices["impulse_sum"]))}
-        holds = bool(q.size) and nums["median_ratio"] >= 5.0
-        rule = "median impulse sum ratio flexible / rigid >= 5 ('about an order of magnitude')"
-    else:
-        raise ValueError(finding)
-    return {"finding": finding, "holds": bool(holds), "criterion": rule, "numbers": nums}
-
-
-TEXT = {
-    1: "Latch time falls monotonically as K and theta_r grow, flattening at large values (both systems).",
-    2: "Stabilization time falls as K and theta_r grow (rigid system).",
-    3: "F_max is not monotone in the driving torque; the rigid system's worst F_max sits at small K, "
-       "theta_r in [0.5, 1] pi, tied to a CCL torque that fails to settle.",
-    4: "Maximum lock torque rises monotonically with driving torque.",
-    5: "The flexible system latches earlier than the rigid one with the same spring.",
-    6: "The flexible system's stabilization time is much longer than the rigid one's.",
-    7: "The flexible system's impulse sum is about an order of magnitude above the rigid one's.",
-}
 
 
 def run_sweeps(out: Path, params: ja.Params, grid: tuple[int, int], t_end: float, series: bool,
@@ -205,7 +83,7 @@ def main(argv=None) -> int:
 
     report = {"grid": list(grid), "t_end": args.t_end, "findings": [], "probes": []}
     for k in range(1, 8):
-        report["findings"].append(check(k, main_res) | {"text": TEXT[k]})
+        report["findings"].append(check(k, main_res))
 
     if not args.no_probe:
         sub = (3, 3)

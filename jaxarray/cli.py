@@ -1,4 +1,5 @@
-"""Command line: ``jaxarray simulate``, ``sensitivity``, ``sweep``, ``plot``, ``optimize``, ``robust``, ``params``.
+"""Command line: ``jaxarray simulate``, ``sensitivity``, ``sweep``, ``plot``, ``optimize``, ``robust``,
+``reproduce``, ``params``.
 
 Exit codes: 0 success; 2 bad input (message ``error: ...`` on stderr, nothing compiled);
 3 the run failed (diverged); 130 a sweep was interrupted (Ctrl-C; finished chunks are kept).
@@ -218,7 +219,8 @@ def _build_parser() -> _Parser:
                                 help="'simulate' (one run), 'sensitivity' (gradients of the indices), "
                                      "'sweep' (many designs), 'plot' (a sweep's figures), "
                                      "'optimize' (surrogates + ASA + NSGA-II on a sweep), 'robust' (optimum under "
-                                     "parameter uncertainty) or 'params' (the defaults)")
+                                     "parameter uncertainty), 'reproduce' (the seed's whole study, one report) or "
+                                     "'params' (the defaults)")
     sim = sub.add_parser(
         "simulate", help="run one deployment and print its evaluation indices",
         description="Run one deployment and print its evaluation indices: latch time [s], "
@@ -253,6 +255,7 @@ def _build_parser() -> _Parser:
     _add_plot_parser(sub)
     _add_optimize_parser(sub)
     _add_robust_parser(sub)
+    _add_reproduce_parser(sub)
 
     prm = sub.add_parser(
         "params", help="list the default physical parameters",
@@ -763,6 +766,103 @@ def _fmt(value: float | None, unit: str, spec: str = ".6g") -> str:
     return "—" if value is None else f"{value:{spec}} {unit}".rstrip()
 
 
+def _add_reproduce_parser(sub) -> None:
+    rp = sub.add_parser(
+        "reproduce", help="run the seed's whole study (sweeps, surrogates, optimization, figures) into one report",
+        description="Reproduce the study of Li et al. (2022) on this model: the (K, theta_r) grid sweep of both "
+                    "systems -> held-out Sobol designs -> RBF surrogates, ASA feasible region, NSGA-II front, "
+                    "weighted choice and T_s-weight redesign, each optimum re-simulated -> surrogate error "
+                    "analysis -> findings 1-8 of MODEL.md §6 checked -> every figure and table analog (Figs 8-19, "
+                    "Tables 2-4) -> OUT/report.md. Each stage is stored in OUT as it finishes; rerunning the same "
+                    "command reuses finished stages (and the finished chunks of an interrupted sweep).",
+        epilog="Exit codes: 0 done, 2 invalid input or OUT holds a study with other settings, 130 interrupted "
+               "(rerun the same command to continue). The full study takes about an hour on 2 CPU cores (README); "
+               "--quick a few minutes. Example: jaxarray reproduce --quick --out study-quick",
+    )
+    rp.add_argument("--out", required=True, metavar="DIR",
+                    help="output folder: report.md, figures/, tables/, sweeps/, optimize/, reproduce.json")
+    rp.add_argument("--quick", action="store_true",
+                    help="coarse preview: 3x3 grid, 5.5 s horizon, no Sobol designs, small ASA/NSGA-II budgets, "
+                         "T_s weight x1 and x4, 1 verified Pareto design, one round (minutes, not the study's "
+                         "numbers)")
+    rp.add_argument("--grid", type=_grid, default=None, metavar="NKxNT",
+                    help="sweep grid (default: 5x5, or 3x3 with --quick)")
+    rp.add_argument("--t-end", type=_number("t_end"), default=None, metavar="S",
+                    help="simulated time per design [s] (default: 8, or 5.5 with --quick)")
+    rp.add_argument("--fresh", type=_count("--fresh", 0), default=None, metavar="N",
+                    help="held-out Sobol designs per system for the surrogate errors (default: 16, 0 with --quick)")
+    rp.add_argument("--chunk-size", type=_count("--chunk-size"), default=None, metavar="N",
+                    help="designs per compiled sweep call; each finished chunk is stored (default: 5, 9 with --quick)")
+    rp.add_argument("--seed", type=_count("--seed", 0), default=None, help="PRNG seed of ASA and NSGA-II (default: 0)")
+    rp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
+                    help="override a physical parameter for the whole study (repeatable), e.g. --set friction=0.2")
+    rp.add_argument("--compile-cache", default=None, metavar="DIR",
+                    help="JAX persistent compilation cache, reused across runs (default: "
+                         "$XDG_CACHE_HOME/jaxarray/xla or ~/.cache/jaxarray/xla; 'off' disables)")
+    rp.add_argument("--quiet", action="store_true", help="no progress bars or stage lines")
+
+
+def _compile_cache(choice: str | None) -> None:
+    import os
+    from pathlib import Path
+
+    import jax
+
+    if choice == "off" or jax.config.jax_compilation_cache_dir:
+        return
+    if choice is None:
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        choice = str(root / "jaxarray" / "xla")
+    jax.config.update("jax_compilation_cache_dir", choice)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .optimize.hierarchical import HierarchicalSettings
+    from .reproduce import ReproduceMismatchError, Study, StudySettings
+    from .sweeps import SweepMismatchError
+
+    try:
+        params, _ = parse_set(args.overrides)
+        validate_params(params)
+        base = StudySettings.quick_preview() if args.quick else StudySettings()
+        changes: dict[str, Any] = {}
+        if args.grid is not None:
+            changes["grid"] = tuple(args.grid)
+        if args.t_end is not None:
+            changes["t_end"] = float(args.t_end)
+        if args.fresh is not None:
+            changes["n_fresh"] = int(args.fresh)
+        if args.chunk_size is not None:
+            changes["chunk_size"] = int(args.chunk_size)
+        if args.seed is not None:
+            changes["optimization"] = dataclasses.replace(base.optimization, seed=int(args.seed))
+        settings = dataclasses.replace(base, **changes) if changes else base
+        assert isinstance(settings.optimization, HierarchicalSettings)
+    except (ValueError, InvalidParameterError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    _compile_cache(args.compile_cache)
+    from tqdm.auto import tqdm
+
+    log = None if args.quiet else (lambda line: tqdm.write(f"jaxarray reproduce: {line}", file=sys.stderr))
+    start = time.perf_counter()
+    try:
+        study = Study(args.out, settings, params, progress=not args.quiet, log=log)
+        report = study.run()
+    except (ReproduceMismatchError, SweepMismatchError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished stages and sweep chunks are kept in {args.out}; rerun the same command to "
+              "continue", file=sys.stderr)
+        return 130
+    print(f"jaxarray reproduce: report written to {report} ({time.perf_counter() - start:.0f} s)")
+    for item in study.findings():
+        print(f"  finding {item['finding']}: {'holds' if item['holds'] else 'does not hold'}")
+    return 0
+
+
 def _cmd_params(args: argparse.Namespace) -> int:
     values = Params().as_dict()
     if args.json:
@@ -917,6 +1017,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_robust(args)
         if args.command == "sensitivity":
             return _cmd_sensitivity(args)
+        if args.command == "reproduce":
+            return _cmd_reproduce(args)
         return _cmd_simulate(args)
     except BrokenPipeError:  # e.g. `jaxarray params | head`
         import os

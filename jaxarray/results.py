@@ -59,7 +59,7 @@ SERIES_NAMES = ("t", "theta", "psi", "contact_force_peak", "impulse", "lock_torq
 
 _SERIES = ("t", "psi", "phi", "contact_force", "contact_force_peak", "impulse", "lock_torque",
            "lock_torque_peak", "ccl_torque", "energy", "latch_time", "failed", "failure_time",
-           "newton_correction")
+           "newton_correction", "q")
 
 
 @contextlib.contextmanager

@@ -50,6 +50,11 @@ class Result(eqx.Module):
     it lies in [max_k x_k, N^(1/p) max_k x_k] for N steps); latch_time_interpolated (h,) [s]: the
     time theta_i crosses its lock angle, linear within the crossing step (NaN if never);
     softmax_temperature [-]. All four are NaN unless ``simulate`` was given a softmax_temperature.
+    q: the generalized coordinates at each sample (n, c), c = ``ArraySystem(config).n_coords``, laid out
+    as :meth:`jaxarray.ArraySystem.initial_coords`: the hub's NCF points r_i (centre), r_j [m] (4), then
+    each panel's own coordinates: an ANCF panel's nodes (position [m], slope dr/dx [-]; 4 per node), a
+    rigid NCF panel's root and tip points [m] (4). Positions and eccentricities follow from it
+    (:mod:`jaxarray.kinematics`).
     """
 
     t: Float[Array, " n"]
@@ -72,6 +77,7 @@ class Result(eqx.Module):
     lock_torque_softmax: Float[Array, "n h"]
     latch_time_interpolated: Float[Array, " h"]
     softmax_temperature: Float[Array, ""]
+    q: Float[Array, "n c"]
 
 
 class _Carry(eqx.Module):
@@ -224,6 +230,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
             ccl_torque=carry.ccl, energy=system.energy(a.q, a.v, carry.mech, params, design),
             contact_force_softmax=jnp.exp(temp * carry.force_lse),
             lock_torque_softmax=jnp.exp(temp * carry.lock_lse),
+            q=a.q,
         )
 
     def one_output(carry: _Carry, k):

@@ -59,7 +59,7 @@ _WORKER = textwrap.dedent("""
     params = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2)
     designs = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))
     out = {}
-    for system in ("rigid", "flexible"):
+    for system in sys.argv[3].split(","):
         for joints in ("clearance", "ideal"):
             config = ja.Config(system=system, joints=joints, t_end=1.2)
             r = sweep(params, designs, config, chunk_size=4, progress=False)
@@ -77,13 +77,20 @@ def _cache_dir() -> str:
 
 @pytest.fixture(scope="module")
 def two_devices(tmp_path_factory):
-    """Indices of both systems from a sweep sharded over 2 forced host devices (a subprocess)."""
-    path = tmp_path_factory.mktemp("two") / "two.npz"
-    proc = subprocess.run([sys.executable, "-c", _WORKER, str(path), _cache_dir()], capture_output=True,
-                          text=True, timeout=900)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    with np.load(path) as data:
-        return {k: data[k] for k in data.files}
+    """Indices of one system from a sweep sharded over 2 forced host devices (a subprocess per system)."""
+    done: dict[str, dict] = {}
+
+    def run(system: str) -> dict:
+        if system not in done:
+            path = tmp_path_factory.mktemp("two") / f"{system}.npz"
+            proc = subprocess.run([sys.executable, "-c", _WORKER, str(path), _cache_dir(), system],
+                                  capture_output=True, text=True, timeout=900)
+            assert proc.returncode == 0, proc.stderr[-3000:]
+            with np.load(path) as data:
+                done[system] = {k: data[k] for k in data.files}
+        return done[system]
+
+    return run
 
 
 @pytest.fixture(scope="module")
@@ -146,24 +153,31 @@ def test_sweep_equals_separate_simulate_calls(rigid_sweep):
     assert np.isfinite(result.indices["latch_time"]).sum() >= 3  # the case exercises real indices
 
 
-@pytest.mark.parametrize("system", ["rigid", "flexible"])
+#: The flexible two-device cases (~4 min of CPU with the separate runs) run with ``-m slow``.
+SYSTEMS = ["rigid", pytest.param("flexible", marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
 def test_ideal_joint_sweep_equals_separate_runs_and_two_devices(two_devices, system):
     one = sweep(PARAMS, DESIGNS, IDEAL[system], chunk_size=4, progress=False)
     assert np.isfinite(one.indices["max_contact_force"]).all()
     _assert_indices(one.indices, _separate_runs(PARAMS, IDEAL[system]), "ideal")
-    two = {name: two_devices[f"{system}_ideal_{name}"] for name in INDEX_NAMES}
+    res = two_devices(system)
+    two = {name: res[f"{system}_ideal_{name}"] for name in INDEX_NAMES}
     _assert_indices(two, one.indices, "ideal")
-    np.testing.assert_array_equal(two_devices[f"{system}_ideal_status"], one.status)
+    np.testing.assert_array_equal(res[f"{system}_ideal_status"], one.status)
 
 
-@pytest.mark.parametrize("system", ["rigid", "flexible"])
+@pytest.mark.parametrize("system", SYSTEMS)
 def test_clearance_sweep_on_two_devices_matches_one(two_devices, rigid_sweep, system):
-    """The flexible case also guards against the batched-LAPACK deadlock on several host devices."""
+    """The flexible case also guards against the batched-LAPACK deadlock on several host devices (the rigid
+    one runs a batched LU on two devices too, but the deadlock was seen with the flexible system)."""
     one = rigid_sweep[1] if system == "rigid" else sweep(PARAMS, DESIGNS, CONFIGS["flexible"], chunk_size=4,
                                                            progress=False)
-    two = {name: two_devices[f"{system}_clearance_{name}"] for name in INDEX_NAMES}
+    res = two_devices(system)
+    two = {name: res[f"{system}_clearance_{name}"] for name in INDEX_NAMES}
     _assert_indices(two, one.indices, "clearance")
-    np.testing.assert_array_equal(two_devices[f"{system}_clearance_status"], one.status)
+    np.testing.assert_array_equal(res[f"{system}_clearance_status"], one.status)
 
 
 @pytest.mark.parametrize("joints", ["clearance", "ideal"])

@@ -9,12 +9,15 @@ matrix ``M = int C^T C dm`` is constant.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from ..params import Params
 from .base import AbstractPanel
 
-R90 = jnp.array([[0.0, -1.0], [1.0, 0.0]])
+#: Rotation by +90°; a NumPy constant so that importing jaxarray does not start a JAX backend (which
+#: would make a later ``jax.distributed.initialize()`` fail).
+R90 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
 def ncf_mass_matrix(mass, polar, d) -> Float[Array, "4 4"]:
