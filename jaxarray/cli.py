@@ -792,7 +792,9 @@ def _add_reproduce_parser(sub) -> None:
     rp.add_argument("--fresh", type=_count("--fresh", 0), default=None, metavar="N",
                     help="held-out Sobol designs per system for the surrogate errors (default: 16, 0 with --quick)")
     rp.add_argument("--chunk-size", type=_count("--chunk-size"), default=None, metavar="N",
-                    help="designs per compiled sweep call; each finished chunk is stored (default: 5, 9 with --quick)")
+                    help="designs per compiled sweep call; each finished chunk is stored, so smaller chunks resume "
+                         "more finely but run slower per design (default: 25, the whole 5x5 grid; 9 with "
+                         "--quick)")
     rp.add_argument("--seed", type=_count("--seed", 0), default=None, help="PRNG seed of ASA and NSGA-II (default: 0)")
     rp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
                     help="override a physical parameter for the whole study (repeatable), e.g. --set friction=0.2")

@@ -76,7 +76,10 @@ class StudySettings:
     the surrogate error analysis; optimization: the hierarchical optimization's settings; example_design:
     (K, theta_r) of Figs 8-9 (seed §4.1: 0.2 N m/rad, pi; the nearest grid design is used);
     series_stiffness: K of Figs 12-13 (first) and Fig 15 (all) (seed: 0.1 and 0.2 N m/rad); chunk_size:
-    designs per compiled sweep call (None: the sweep's default); quick: the coarse preview.
+    designs per compiled sweep call (None: the sweep's default, 25 per device, the whole 5 x 5 grid at once:
+    a flexible batch of 5 costs ~2.7x per design-step what one of 25 does on 2 cores, so smaller chunks buy
+    finer resumption at that price; not part of the study's fingerprint, and a resumed sweep keeps the
+    chunking it was started with); quick: the coarse preview.
     """
 
     grid: tuple[int, int] = (5, 5)
@@ -87,7 +90,7 @@ class StudySettings:
     optimization: HierarchicalSettings = HierarchicalSettings()
     example_design: tuple[float, float] = (0.2, math.pi)
     series_stiffness: tuple[float, ...] = (0.1, 0.2)
-    chunk_size: int | None = 5
+    chunk_size: int | None = None
     quick: bool = False
 
     def __post_init__(self):
@@ -121,6 +124,10 @@ class StudySettings:
         d["optimization"] = self.optimization.as_dict()
         return jsonable(d)
 
+    def fingerprint(self) -> dict[str, Any]:
+        """What a stored study must agree on to be reused: everything but the chunking."""
+        return {k: v for k, v in self.as_dict().items() if k != "chunk_size"}
+
 
 def _digest(obj: Any) -> str:
     return hashlib.sha256(json.dumps(jsonable(obj), sort_keys=True).encode()).hexdigest()[:16]
@@ -153,7 +160,7 @@ class Study:
         return self.out / "reproduce.json"
 
     def _open_record(self) -> dict[str, Any]:
-        fp = _digest({"settings": self.settings.as_dict(), "params": _params_dict(self.params)})
+        fp = _digest({"settings": self.settings.fingerprint(), "params": _params_dict(self.params)})
         if self.record_path.exists():
             rec = json.loads(self.record_path.read_text())
             if rec.get("fingerprint") != fp:

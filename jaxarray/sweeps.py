@@ -296,7 +296,9 @@ def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, c
     manifest = out / "sweep.json"
     if manifest.exists():
         old = json.loads(manifest.read_text())
-        if not resume:
+        if not resume and not (jax.process_index() != 0 and old.get("fingerprint") == fp):
+            # (another process of a multi-host sweep may find the manifest process 0 has just written; no
+            # chunk can be stored before every process has joined the first chunk's computation)
             raise SweepMismatchError(f"{out} already holds a sweep; resume it (resume=True, --resume) "
                                      "or choose another folder")
         if old.get("fingerprint") != fp:

@@ -305,3 +305,13 @@ def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep)
     assert 1 <= len(stored) < 4 and not (out / "results.npz").exists()
     assert main(["sweep", "--system", "rigid", *CLI_CASE, "--chunk-size", "1", "--out", str(out), "--resume"]) == 0
     _assert_indices(load_sweep(out).indices, rigid_sweep[1].indices, "clearance")
+
+
+def test_importing_jaxarray_starts_no_jax_backend():
+    """So that a multi-host driver may import jaxarray before ``jax.distributed.initialize()`` (not
+    ``jaxarray.optimize``: importing evosax creates arrays)."""
+    code = ("import jaxarray, jaxarray.sweeps, jaxarray.cli\n"
+            "from jax._src import xla_bridge\n"
+            "assert not xla_bridge.backends_are_initialized()\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
