@@ -776,19 +776,19 @@ def _add_reproduce_parser(sub) -> None:
                     "Tables 2-4) -> OUT/report.md. Each stage is stored in OUT as it finishes; rerunning the same "
                     "command reuses finished stages (and the finished chunks of an interrupted sweep).",
         epilog="Exit codes: 0 done, 2 invalid input or OUT holds a study with other settings, 130 interrupted "
-               "(rerun the same command to continue). The full study takes about an hour on 2 CPU cores (README); "
+               "(rerun the same command to continue). The full study takes about 15-25 min on 2 CPU cores (README); "
                "--quick a few minutes. Example: jaxarray reproduce --quick --out study-quick",
     )
     rp.add_argument("--out", required=True, metavar="DIR",
                     help="output folder: report.md, figures/, tables/, sweeps/, optimize/, reproduce.json")
     rp.add_argument("--quick", action="store_true",
-                    help="coarse preview: 3x3 grid, 5.5 s horizon, no Sobol designs, small ASA/NSGA-II budgets, "
-                         "T_s weight x1 and x4, 1 verified Pareto design, one round (minutes, not the study's "
-                         "numbers)")
+                    help="coarse preview: 3x3 grid, 5 s horizon, latch range 1.5-2.5 s, no Sobol designs, small "
+                         "ASA/NSGA-II budgets, T_s weight x1 and x4, 1 verified Pareto design, one round "
+                         "(minutes, not the study's numbers)")
     rp.add_argument("--grid", type=_grid, default=None, metavar="NKxNT",
                     help="sweep grid (default: 5x5, or 3x3 with --quick)")
     rp.add_argument("--t-end", type=_number("t_end"), default=None, metavar="S",
-                    help="simulated time per design [s] (default: 8, or 5.5 with --quick)")
+                    help="simulated time per design [s] (default: 8, or 5 with --quick)")
     rp.add_argument("--fresh", type=_count("--fresh", 0), default=None, metavar="N",
                     help="held-out Sobol designs per system for the surrogate errors (default: 16, 0 with --quick)")
     rp.add_argument("--chunk-size", type=_count("--chunk-size"), default=None, metavar="N",

@@ -504,6 +504,7 @@ def plot_surrogate_errors(errors: dict[str, dict[str, np.ndarray]], out_dir: str
         ax.set_xlabel("test design [-]")
         ax.set_ylabel("relative error [%]")
         ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_ylim(bottom=0.0)
     for ax in axes[len(names):]:
         ax.set_visible(False)
     axes[0].legend(fontsize=7)

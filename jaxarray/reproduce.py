@@ -109,14 +109,16 @@ class StudySettings:
 
     @classmethod
     def quick_preview(cls, **changes: Any) -> StudySettings:
-        """The coarse preview (``--quick``, a few minutes on 2 cores): a 3 x 3 grid over the same box; a 5.5 s
-        horizon, so the slowest corner (K = 0.1 N m/rad, theta_r = 0.5 pi, latching near 4.1 s) has no impulse
-        sum or stabilization time (window truncated) while the other designs settle and keep their 2 s window;
-        no Sobol designs (the verification designs are the held-out set); small ASA/NSGA-II budgets; the T_s
-        weight x1 and x4; one verified Pareto design besides the choices; one round."""
-        opt = HierarchicalSettings(asa_chains=8, asa_evaluations=400, population_size=24, generations=25, n_verify=1,
-                                   max_rounds=1, ts_weight_factors=(1.0, 4.0))
-        base = dict(grid=(3, 3), t_end=5.5, n_fresh=0, optimization=opt, chunk_size=9, quick=True)
+        """The coarse preview (``--quick``, a few minutes on 2 cores): a 3 x 3 grid over the same box; a 5 s
+        horizon, so the slowest design (K = 0.1 N m/rad, theta_r = 0.5 pi, latching near 4.1 s) has no impulse
+        sum or stabilization time (window truncated, not settled) while the other eight keep their 2 s window
+        and settle (the flexible panels take up to ~2.3 s); the latch range narrowed to 1.5-2.5 s to match
+        (latch + 2 s window + settling inside 5 s); no Sobol designs (the verification designs are the
+        held-out set); small ASA/NSGA-II budgets; the T_s weight x1 and x4; one verified Pareto design
+        besides the choices; one round."""
+        opt = HierarchicalSettings(latch_range=(1.5, 2.5), asa_chains=8, asa_evaluations=400, population_size=24,
+                                   generations=25, n_verify=1, max_rounds=1, ts_weight_factors=(1.0, 4.0))
+        base = dict(grid=(3, 3), t_end=5.0, n_fresh=0, optimization=opt, chunk_size=9, quick=True)
         return cls(**(base | changes))
 
     def as_dict(self) -> dict[str, Any]:
@@ -755,7 +757,7 @@ def run_artifact(key: str, argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=f"{ARTIFACTS[key][0]} (seed analog; part of `jaxarray reproduce`).")
     ap.add_argument("--out", default="experiments/output/study", help="study folder, shared with `jaxarray reproduce`"
                     " (default: %(default)s)")
-    ap.add_argument("--quick", action="store_true", help="coarse preview: 3 x 3 grid, 5.5 s, small budgets")
+    ap.add_argument("--quick", action="store_true", help="coarse preview: 3 x 3 grid, 5 s, small budgets")
     ap.add_argument("--quiet", action="store_true", help="no progress bars or stage lines")
     args = ap.parse_args(argv)
     settings = StudySettings.quick_preview() if args.quick else StudySettings()

@@ -45,7 +45,9 @@ def test_notebook_is_committed_without_outputs(name):
         assert cell.execution_count is None, f"{name}: a code cell has an execution count"
 
 
-@pytest.mark.parametrize("name", sorted(WRITES))
+@pytest.mark.parametrize("name", ["explore.ipynb",
+                                  # the same API in fewer cells (~40 s of the suite's 10 minutes): -m slow
+                                  pytest.param("quickstart.ipynb", marks=pytest.mark.slow)])
 def test_notebook_runs(name, tmp_path):
     nb = nbformat.read(NOTEBOOKS / name, as_version=4)
     client = nbclient.NotebookClient(nb, kernel_name="python3", timeout=300, allow_errors=False,

@@ -37,7 +37,7 @@ def test_every_seed_figure_and_table_is_written_and_linked(study):
             assert (study / f).stat().st_size > (10_000 if f.endswith(".png") else 100), f
     report = (study / "report.md").read_text()
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
-    assert len(links) >= 14
+    assert len(links) >= 12          # Figs 8-19, one image each
     for link in links:
         assert (study / link).is_file(), link
     for k in range(8, 20):
@@ -74,13 +74,13 @@ def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
         q, s, sim, _ = line.split(",")
         rows[q] = (float(s), float(sim) if sim else None)
     k, th = rows["stiffness K [N m/rad]"][0], rows["residual preload theta_r [pi rad]"][0]
-    params, config = ja.Params(), ja.Config(system="rigid", t_end=5.5)
+    params, config = ja.Params(), ja.Config(system="rigid", t_end=5.0)
     ind = ja.compute_indices(ja.simulate(params, ja.Design(k, th * math.pi), config), params)
     assert rows["latch_time [s]"][1] == pytest.approx(float(ind.latch_time), abs=2 * config.dt)
     assert rows["impulse_sum [N s]"][1] == pytest.approx(float(ind.impulse_sum), rel=1e-2)
     # F_max of the clearance joints is a chaotic impact peak: ~1e-4 apart between compiled programs
     assert rows["max_contact_force [N]"][1] == pytest.approx(float(ind.max_contact_force), rel=1e-2)
-    assert 1.5 - 1e-9 <= rows["latch_time [s]"][0] <= 3.5 + 1e-9        # the surrogate's choice is feasible
+    assert 1.5 - 1e-9 <= rows["latch_time [s]"][0] <= 2.5 + 1e-9        # the surrogate's choice is feasible
 
 
 def test_a_rerun_reuses_every_stage(study, capsys):
