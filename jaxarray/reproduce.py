@@ -77,7 +77,7 @@ class StudySettings:
     (K, theta_r) of Figs 8-9 (seed §4.1: 0.2 N m/rad, pi; the nearest grid design is used);
     series_stiffness: K of Figs 12-13 (first) and Fig 15 (all) (seed: 0.1 and 0.2 N m/rad); chunk_size:
     designs per compiled sweep call (None: the sweep's default, 25 per device, the whole 5 x 5 grid at once:
-    a flexible batch of 5 costs ~2.7x per design-step what one of 25 does on 2 cores, so smaller chunks buy
+    a flexible batch of 5 costs ~2.4x per design-step what one of 25 does on 2 cores, so smaller chunks buy
     finer resumption at that price; not part of the study's fingerprint, and a resumed sweep keeps the
     chunking it was started with); quick: the coarse preview.
     """

@@ -189,7 +189,9 @@ def zdt3(x):
 POP, N_GEN, SEEDS = 100, 200, range(5)  # 20 000 evaluations each
 
 
-@pytest.mark.parametrize("name,fn", [("zdt1", zdt1), ("zdt2", zdt2), ("zdt3", zdt3)])
+#: ZDT2 (concave front) runs with -m slow, to keep the default suite near 10 minutes on 2 cores.
+@pytest.mark.parametrize("name,fn", [("zdt1", zdt1), pytest.param("zdt2", zdt2, marks=pytest.mark.slow),
+                                     ("zdt3", zdt3)])
 def test_zdt_hypervolume_matches_pymoo(name, fn):
     from pymoo.algorithms.moo.nsga2 import NSGA2 as PymooNSGA2
     from pymoo.indicators.hv import HV

@@ -60,7 +60,7 @@ _WORKER = textwrap.dedent("""
     designs = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))
     out = {}
     for system in sys.argv[3].split(","):
-        for joints in ("clearance", "ideal"):
+        for joints in sys.argv[4].split(","):
             config = ja.Config(system=system, joints=joints, t_end=1.2)
             r = sweep(params, designs, config, chunk_size=4, progress=False)
             assert r.meta["n_devices"] == 2
@@ -80,15 +80,16 @@ def two_devices(tmp_path_factory):
     """Indices of one system from a sweep sharded over 2 forced host devices (a subprocess per system)."""
     done: dict[str, dict] = {}
 
-    def run(system: str) -> dict:
-        if system not in done:
-            path = tmp_path_factory.mktemp("two") / f"{system}.npz"
-            proc = subprocess.run([sys.executable, "-c", _WORKER, str(path), _cache_dir(), system],
+    def run(system: str, joints: str) -> dict:
+        key = f"{system}_{joints}"
+        if key not in done:
+            path = tmp_path_factory.mktemp("two") / f"{key}.npz"
+            proc = subprocess.run([sys.executable, "-c", _WORKER, str(path), _cache_dir(), system, joints],
                                   capture_output=True, text=True, timeout=900)
             assert proc.returncode == 0, proc.stderr[-3000:]
             with np.load(path) as data:
-                done[system] = {k: data[k] for k in data.files}
-        return done[system]
+                done[key] = {k: data[k] for k in data.files}
+        return done[key]
 
     return run
 
@@ -157,12 +158,13 @@ def test_sweep_equals_separate_simulate_calls(rigid_sweep):
 SYSTEMS = ["rigid", pytest.param("flexible", marks=pytest.mark.slow)]
 
 
-@pytest.mark.parametrize("system", SYSTEMS)
+@pytest.mark.slow  # ~60 s; the default suite keeps the rigid clearance two-device case below
+@pytest.mark.parametrize("system", ["rigid", "flexible"])
 def test_ideal_joint_sweep_equals_separate_runs_and_two_devices(two_devices, system):
     one = sweep(PARAMS, DESIGNS, IDEAL[system], chunk_size=4, progress=False)
     assert np.isfinite(one.indices["max_contact_force"]).all()
     _assert_indices(one.indices, _separate_runs(PARAMS, IDEAL[system]), "ideal")
-    res = two_devices(system)
+    res = two_devices(system, "ideal")
     two = {name: res[f"{system}_ideal_{name}"] for name in INDEX_NAMES}
     _assert_indices(two, one.indices, "ideal")
     np.testing.assert_array_equal(res[f"{system}_ideal_status"], one.status)
@@ -174,7 +176,7 @@ def test_clearance_sweep_on_two_devices_matches_one(two_devices, rigid_sweep, sy
     one runs a batched LU on two devices too, but the deadlock was seen with the flexible system)."""
     one = rigid_sweep[1] if system == "rigid" else sweep(PARAMS, DESIGNS, CONFIGS["flexible"], chunk_size=4,
                                                            progress=False)
-    res = two_devices(system)
+    res = two_devices(system, "clearance")
     two = {name: res[f"{system}_clearance_{name}"] for name in INDEX_NAMES}
     _assert_indices(two, one.indices, "clearance")
     np.testing.assert_array_equal(res[f"{system}_clearance_status"], one.status)
