@@ -196,7 +196,7 @@ class Study:
                 self._record["stages"][name]["reused"] = True
                 self._cache[name] = value
                 return value
-            except (OSError, ValueError, KeyError, EOFError, pickle.UnpicklingError) as e:
+            except (OSError, ValueError, KeyError, EOFError, AttributeError, ImportError, pickle.UnpicklingError) as e:
                 self.log(f"{name}: stored result unreadable ({e}); computing it again")
         start = time.perf_counter()
         self.log(f"{name}: running")
