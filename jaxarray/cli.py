@@ -820,7 +820,6 @@ def _compile_cache(choice: str | None) -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .optimize.hierarchical import HierarchicalSettings
     from .reproduce import ReproduceMismatchError, Study, StudySettings
     from .sweeps import SweepMismatchError
 
@@ -840,7 +839,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if args.seed is not None:
             changes["optimization"] = dataclasses.replace(base.optimization, seed=int(args.seed))
         settings = dataclasses.replace(base, **changes) if changes else base
-        assert isinstance(settings.optimization, HierarchicalSettings)
     except (ValueError, InvalidParameterError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import _new_figure, _pi_text, _save
+from .plots import _nearest_stiffness, _new_figure, _pi_text, _save
 from .results import SweepResult
 
 __all__ = ["nearest_design", "plot_deployment_angles", "plot_contact_forces", "plot_preload_series"]
@@ -52,7 +52,6 @@ def plot_deployment_angles(results: dict[str, SweepResult], design: tuple[float,
     (K [N m/rad], theta_r [rad]), one line style per system, the lock angles dotted, latch times marked."""
     fig = _new_figure((8.5, 5.0))
     ax = fig.subplots()
-    titles = []
     for system, r in results.items():
         s = _series(r)
         i = nearest_design(r, *design)
@@ -64,7 +63,6 @@ def plot_deployment_angles(results: dict[str, SweepResult], design: tuple[float,
         for h, tl in enumerate(np.asarray(r.hinge_latch_time, float)[i]):
             if np.isfinite(tl):
                 ax.axvline(tl, color=f"C{h}", ls=_STYLE.get(system, "-"), lw=0.7, alpha=0.6)
-        titles.append(system)
         lock = np.atleast_1d(np.asarray(r.params.lock_angle, float)) / math.pi
     for v in lock:
         ax.axhline(v, color="0.4", ls=":", lw=1.0)
@@ -114,8 +112,7 @@ def plot_preload_series(results: dict[str, SweepResult], quantity: str, stiffnes
     systems = list(results)
     ks: list[float] = []
     for req in stiffness:
-        kv = np.unique(np.asarray(results[systems[0]].designs["stiffness"], float))
-        k = float(kv[np.argmin(np.abs(kv - req))])
+        k = _nearest_stiffness(results[systems[0]], req)
         if k not in ks:
             ks.append(k)
     fig = _new_figure((5.2 * len(systems), 3.4 * len(ks) + 0.9))

@@ -135,6 +135,12 @@ def _digest(obj: Any) -> str:
     return hashlib.sha256(json.dumps(jsonable(obj), sort_keys=True).encode()).hexdigest()[:16]
 
 
+def _write_json(path: Path, obj: Any) -> None:
+    """``obj`` as indented JSON (NaN/inf as null), written atomically."""
+    with atomic_open(path, "w") as fh:
+        json.dump(jsonable(obj), fh, indent=1)
+
+
 def _params_dict(params: Params) -> dict[str, Any]:
     return {f.name: jsonable(np.asarray(getattr(params, f.name)).tolist()) for f in dataclasses.fields(params)}
 
@@ -180,8 +186,7 @@ class Study:
         return rec
 
     def _write_record(self, rec: dict[str, Any] | None = None) -> None:
-        with atomic_open(self.record_path, "w") as fh:
-            json.dump(jsonable(rec if rec is not None else self._record), fh, indent=1)
+        _write_json(self.record_path, rec if rec is not None else self._record)
 
     def done(self, stage: str) -> bool:
         """Whether ``stage`` finished in this folder (now or in an earlier run)."""
@@ -295,8 +300,7 @@ class Study:
                     sets["verification"] = {k: np.asarray(v).tolist() for k, v in rd.verification.relative.items()}
                 out[system] = sets
             path.parent.mkdir(parents=True, exist_ok=True)
-            with atomic_open(path, "w") as fh:
-                json.dump(jsonable(out), fh, indent=1)
+            _write_json(path, out)
             return jsonable(out)
 
         return self._stage("surrogate_errors", compute, lambda: json.loads(path.read_text()))
@@ -312,8 +316,7 @@ class Study:
                 opt = self.optimization(s)
                 optima[s] = {"x": opt.choice.x, "lower": opt.lower, "upper": opt.upper}
             items = [check(k, sweeps) for k in range(1, 8)] + [check(8, sweeps, optima)]
-            with atomic_open(path, "w") as fh:
-                json.dump(jsonable(items), fh, indent=1)
+            _write_json(path, items)
             return jsonable(items)
 
         return self._stage("findings", compute, lambda: json.loads(path.read_text()))
@@ -330,8 +333,7 @@ class Study:
 
         def compute():
             written = {key: [str(p.relative_to(self.out)) for p in self.artifact(key)] for key in ARTIFACTS}
-            with atomic_open(path, "w") as fh:
-                json.dump(written, fh, indent=1)
+            _write_json(path, written)
             return written
 
         def load():
@@ -351,8 +353,7 @@ class Study:
             text, data = _report(self)
             with atomic_open(path, "w") as fh:
                 fh.write(text)
-            with atomic_open(self.out / "report.json", "w") as fh:
-                json.dump(jsonable(data), fh, indent=1)
+            _write_json(self.out / "report.json", data)
             return path
 
         def load():
@@ -427,13 +428,10 @@ def _surfaces(system: str, stem: str) -> Callable[[Study], list[Path]]:
 
 
 def _fig14(study: Study) -> list[Path]:
-    from .plots import plot_response_surfaces
+    from .plots import _figure_surface, _save
 
-    paths = plot_response_surfaces(study.sweep("rigid"), _fig_dir(study) / "rigid")
-    src = next(p for p in paths if p.stem == "surface_max_lock_torque")
-    target = _fig_dir(study) / "fig14_rigid_lock_torque_surface.png"
-    target.write_bytes(src.read_bytes())
-    return [target]
+    return _save(_figure_surface(study.sweep("rigid"), "max_lock_torque"), _fig_dir(study),
+                 "fig14_rigid_lock_torque_surface", ("png",))
 
 
 def _series(quantity: str, stem: str, all_k: bool) -> Callable[[Study], list[Path]]:
@@ -505,14 +503,16 @@ def _table4(study: Study) -> list[Path]:
 
 
 def _extras(study: Study) -> list[Path]:
-    """Beyond the seed's figures: both systems over the grid, Pareto fronts, verification, redesign."""
-    from .plots import plot_optimization, plot_system_comparison
+    """Beyond the seed's figures: both systems over the grid, Pareto fronts, verification, redesign (the
+    feasible regions are Figs 18, 19)."""
+    from .plots import plot_pareto_front, plot_redesign, plot_system_comparison, plot_verification
 
     paths = plot_system_comparison(_sweeps(study), _fig_dir(study) / "compare")
     flex = study.optimization("flexible")
-    paths += plot_optimization(flex, study.out / "optimize" / "flexible")
-    paths += plot_optimization(study.optimization("rigid"), study.out / "optimize" / "rigid",
-                               reference=("flexible optimum", flex.choice.x))
+    for system in SYSTEMS:
+        opt, where = study.optimization(system), study.out / "optimize" / system
+        ref = ("flexible optimum", flex.choice.x) if system == "rigid" else None
+        paths += plot_pareto_front(opt, where) + plot_verification(opt, where) + plot_redesign(opt, where, ref)
     return paths
 
 
