@@ -23,6 +23,7 @@ from . import __version__
 from .config import Config
 from .indices import compute_indices
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params
+from .params_file import load_params, params_toml
 from .results import jsonable, run_meta, save_run
 from .simulate import simulate
 
@@ -59,10 +60,19 @@ PARAM_UNITS: dict[str, tuple[str, str]] = {
     "latch_stiffness": ("N m/rad", "latch stiffness K_Lk"),
     "latch_damping": ("N m s/rad", "latch damping C_Lk"),
     "latch_free_play": ("rad", "latch free play g_L"),
+    "hook_stiffness_ratio": ("-", "latch hook stiffness / stop stiffness"),
+    "hook_damping_ratio": ("-", "latch hook damping / stop damping"),
+    "latch_damping_depth": ("rad", "depth over which the latch damping grows, x/(x+d)"),
+    "latch_overtravel": ("rad", "overtravel past the lock angle for the pin to engage"),
+    "latch_dwell": ("s", "time past that angle for the pin to engage"),
+    "ccl_pulley_radius": ("m", "cable-loop pulley radius r_p (ccl=cables)"),
+    "ccl_pretension": ("N", "pretension T_0 of each cable, < 0: slack (ccl=cables)"),
+    "ccl_width": ("N m", "smoothing width of a cable's slack corner (ccl=cables)"),
     "attitude_kp": ("N m/rad", "hub attitude controller K_p"),
     "attitude_kd": ("N m s/rad", "hub attitude controller K_d"),
     "settle_tolerance": ("rad", "stabilization band"),
     "impulse_window": ("s", "impulse window after latching"),
+    "settle_window": ("s", "sliding window of settle_measure=window"),
     "contact_width": ("m", "contact penetration-onset width"),
     "normal_epsilon": ("m", "eccentricity floor in the normal direction"),
     "friction_width": ("m/s", "friction ramp / sign smoothing width"),
@@ -200,10 +210,33 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
                    metavar="S",
                    help="sampling interval of the outputs [s], a whole number of steps, <= t_end "
                         "(default: %(default)s)")
+    p.add_argument("--ccl", choices=("linear", "cables"), default=c.ccl,
+                   help="cable-loop form: 'linear' spring-damper on the synchronization mismatch, or 'cables': "
+                        "two tension-only cables with pretension (MODEL.md §7; default: %(default)s)")
+    p.add_argument("--settle-angle", choices=("chord", "hinge", "absolute"), default=c.settle_angle,
+                   help="angle the stabilization time watches (default: %(default)s)")
+    p.add_argument("--settle-measure", choices=("lock", "final", "window"), default=c.settle_measure,
+                   help="its 'angle change': deviation from the lock angle, from the final value, or the range "
+                        "over a sliding window of settle_window (default: %(default)s)")
+    _add_params_options(p)
+
+
+def _add_params_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--params", metavar="FILE.toml|PRESET", default=None,
+                   help="start from a parameter file (TOML, as `jaxarray params --toml` writes) or a shipped "
+                        "preset: 'calibrated' (the defaults) or 'model' (MODEL.md §2 before the calibration); "
+                        "--set overrides it")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
                    help="override a physical parameter (repeatable), e.g. --set friction=0.2 "
                         "--set lock_angle=0.5pi,pi; NAME is a field listed by `jaxarray params`, "
                         "VALUE in its SI unit")
+
+
+def _base_params(args: argparse.Namespace) -> Params:
+    """The Params of ``--params`` (a preset or a TOML file), or the defaults."""
+    if getattr(args, "params", None) is None:
+        return Params()
+    return load_params(args.params)[0]
 
 
 def _build_parser() -> _Parser:
@@ -262,6 +295,9 @@ def _build_parser() -> _Parser:
         description="List every default parameter (MODEL.md §2) with its value and SI unit.",
     )
     prm.add_argument("--json", action="store_true", help="print one JSON object: name -> value")
+    prm.add_argument("--toml", action="store_true",
+                     help="print the values as a parameter file (TOML) for --params")
+    _add_params_options(prm)
     return parser
 
 
@@ -353,7 +389,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     try:
         config = _config(args)
-        params, overrides = parse_set(args.overrides)
+        params, overrides = parse_set(args.overrides, _base_params(args))
         designs = design_grid(tuple(args.stiffness_range), tuple(args.preload_range), args.grid)
         grid_shape = tuple(args.grid)
         vary = None
@@ -665,7 +701,7 @@ def _cmd_sensitivity(args: argparse.Namespace) -> int:
     from .sensitivity import sensitivity_report
 
     try:
-        params, _ = parse_set(args.overrides)
+        params, _ = parse_set(args.overrides, _base_params(args))
         config = _config(args)
         design = Design(stiffness=args.stiffness, residual_preload=args.residual_preload)
         validate_design(design)
@@ -796,8 +832,7 @@ def _add_reproduce_parser(sub) -> None:
                          "more finely but run slower per design (default: 25, the whole 5x5 grid; 9 with "
                          "--quick)")
     rp.add_argument("--seed", type=_count("--seed", 0), default=None, help="PRNG seed of ASA and NSGA-II (default: 0)")
-    rp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
-                    help="override a physical parameter for the whole study (repeatable), e.g. --set friction=0.2")
+    _add_params_options(rp)
     rp.add_argument("--compile-cache", default=None, metavar="DIR",
                     help="JAX persistent compilation cache, reused across runs (default: "
                          "$XDG_CACHE_HOME/jaxarray/xla or ~/.cache/jaxarray/xla; 'off' disables)")
@@ -824,7 +859,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .sweeps import SweepMismatchError
 
     try:
-        params, _ = parse_set(args.overrides)
+        params, _ = parse_set(args.overrides, _base_params(args))
         validate_params(params)
         base = StudySettings.quick_preview() if args.quick else StudySettings()
         changes: dict[str, Any] = {}
@@ -864,7 +899,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
-    values = Params().as_dict()
+    try:
+        params, _ = parse_set(args.overrides, _base_params(args))
+        validate_params(params)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    values = params.as_dict()
+    if args.toml:
+        print(params_toml(params, f"jaxarray {__version__} parameters (SI units); use with --params FILE"), end="")
+        return 0
     if args.json:
         print(json.dumps(jsonable(values), allow_nan=False))
         return 0
@@ -887,14 +931,15 @@ def _progress(enabled: bool):
 def _config(args: argparse.Namespace) -> Config:
     """The Config of the model options shared by ``simulate`` and ``sweep``."""
     return Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
-                  output_interval=args.output_interval)
+                  output_interval=args.output_interval, ccl=args.ccl, settle_angle=args.settle_angle,
+                  settle_measure=args.settle_measure)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     # Everything is validated before the first compile.
     try:
         config = _config(args)
-        params, overrides = parse_set(args.overrides)
+        params, overrides = parse_set(args.overrides, _base_params(args))
         design = Design(stiffness=args.stiffness, residual_preload=args.residual_preload)
         validate_params(params, n_hinges=config.n_panels)
         validate_design(design)
@@ -920,7 +965,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         wall = time.perf_counter() - start
         bar.update(2)
         bar.set_description_str("computing indices")
-        indices = compute_indices(result, params).as_dict()
+        indices = compute_indices(result, params, config).as_dict()
         bar.update(1)
         if failed:
             for key in ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum",

@@ -31,6 +31,13 @@ class Config:
     slopes); a step above it, or a non-finite state, marks the run as failed. Friction stick-slip
     transitions can hold Newton in a 2-cycle of ~5e-7 in a slope coordinate, below the default.
     gauss_points: Gauss-Legendre points per ANCF element for the elastic forces.
+    ccl: cable-loop form, ``"linear"`` (a linear spring-damper on the mismatch) or ``"cables"``
+    (two tension-only cables with pretension; MODEL.md §7).
+    settle_angle: the angle the stabilization time watches: ``"chord"`` (psi, MODEL.md §4),
+    ``"hinge"`` (theta) or ``"absolute"`` (each panel chord's angle in space, hub rotation included).
+    settle_measure: the "angle change" that must stay below ``settle_tolerance``: ``"lock"`` (the
+    deviation from the lock angle, MODEL.md §4), ``"final"`` (from the run's final value) or
+    ``"window"`` (the range over a sliding window of ``settle_window``).
     """
 
     system: Literal["flexible", "rigid"] = "flexible"
@@ -42,15 +49,22 @@ class Config:
     output_interval: float = 1.0e-3
     rho_inf: float = 0.8
     newton_iterations: int = 3
-    newton_max_iterations: int = 8
+    newton_max_iterations: int = 20
     newton_tol: float = 1.0e-6
     gauss_points: int = 5
+    ccl: Literal["linear", "cables"] = "linear"
+    settle_angle: Literal["chord", "hinge", "absolute"] = "chord"
+    settle_measure: Literal["lock", "final", "window"] = "lock"
 
     def __post_init__(self):
         if self.system not in ("flexible", "rigid"):
             raise InvalidParameterError(f"system = {self.system!r} must be 'flexible' or 'rigid'")
         if self.joints not in ("clearance", "ideal"):
             raise InvalidParameterError(f"joints = {self.joints!r} must be 'clearance' or 'ideal'")
+        for name, allowed in (("ccl", ("linear", "cables")), ("settle_angle", ("chord", "hinge", "absolute")),
+                              ("settle_measure", ("lock", "final", "window"))):
+            if getattr(self, name) not in allowed:
+                raise InvalidParameterError(f"{name} = {getattr(self, name)!r} must be one of {allowed}")
         for name in ("t_end", "dt", "output_interval", "newton_tol"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):

@@ -11,25 +11,44 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.stats import spearmanr
 
 from .results import SweepResult
 
-__all__ = ["FINDINGS", "check", "check_optima", "spearman", "monotone_fraction", "driving_torque", "ccl_unsettled"]
+__all__ = ["FINDINGS", "check", "check_optima", "spearman", "monotone_fraction", "driving_torque", "ccl_unsettled",
+           "ENSEMBLE_PERTURBATIONS", "ensemble_designs", "ensemble_median"]
 
 SYSTEMS = ("flexible", "rigid")
 
 
-def _rank(x: np.ndarray) -> np.ndarray:
-    return np.argsort(np.argsort(x)).astype(float)
-
-
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
-    """Spearman rank correlation over the finite pairs (NaN if fewer than 3)."""
+    """Spearman rank correlation over the finite pairs, ties given their mean rank
+    (``scipy.stats.spearmanr``); NaN if fewer than 3 pairs or a constant variable."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 3:
+    if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
         return float("nan")
-    rx, ry = _rank(x[ok]), _rank(y[ok])
-    return float(np.corrcoef(rx, ry)[0, 1])
+    return float(spearmanr(x[ok], y[ok]).statistic)
+
+
+#: Members of the finding-3 ensemble: relative perturbations of K per design [-]. Rigid F_max is
+#: chaotic (a 1e-14 change of K moves it by 1e-4), so finding 3 is judged on the median over these.
+ENSEMBLE_PERTURBATIONS = (0.0, -2e-6, -1e-6, 1e-6, 2e-6)
+
+
+def ensemble_designs(stiffness: np.ndarray, residual_preload: np.ndarray,
+                     perturbations: tuple[float, ...] = ENSEMBLE_PERTURBATIONS) -> tuple[np.ndarray, np.ndarray]:
+    """Each design repeated once per member, its K scaled by ``1 + eps`` (design-major)."""
+    k = np.asarray(stiffness, float)[:, None] * (1.0 + np.asarray(perturbations, float))[None, :]
+    t = np.repeat(np.asarray(residual_preload, float)[:, None], len(perturbations), axis=1)
+    return k.ravel(), t.ravel()
+
+
+def ensemble_median(values: np.ndarray, n_members: int) -> np.ndarray:
+    """Median over each design's ensemble members (NaN members ignored) of a design-major array."""
+    v = np.asarray(values, float).reshape(-1, n_members)
+    with np.errstate(all="ignore"):
+        return np.array([np.nanmedian(row) if np.isfinite(row).any() else np.nan for row in v])
 
 
 def monotone_fraction(grid: np.ndarray, decreasing: bool) -> float:
@@ -61,9 +80,13 @@ def ccl_unsettled(r: SweepResult) -> np.ndarray:
     return out
 
 
-def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None) -> dict:
+def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
+          fmax_median: np.ndarray | None = None) -> dict:
     """Criterion and numbers of finding 1-8 for sweeps ``res`` (by system) over one grid; finding 8 needs
-    ``optima``: system -> {"x": (K [N m/rad], theta_r [pi rad]), "lower": ..., "upper": ...} (the design box)."""
+    ``optima``: system -> {"x": (K [N m/rad], theta_r [pi rad]), "lower": ..., "upper": ...} (the design box).
+    fmax_median: finding 3's chaos-robust F_max of the rigid grid designs, the median over an ensemble of
+    runs with K perturbed by :data:`ENSEMBLE_PERTURBATIONS` (:func:`ensemble_median`); without it the
+    single runs' F_max is used (and the numbers say so)."""
     if finding == 8:
         return check_optima(optima) | {"text": FINDINGS[8]}
     f, r = res.get("flexible"), res.get("rigid")
@@ -84,19 +107,22 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None)
         holds = nums["spearman_K"] < 0 and nums["spearman_theta_r"] < 0
         rule = "rigid T_s has negative rank correlation with both K and theta_r"
     elif finding == 3:
-        fm = r.indices["max_contact_force"]
+        robust = fmax_median is not None
+        fm = np.asarray(fmax_median, float) if robust else r.indices["max_contact_force"]
         i = int(np.nanargmax(fm))
         k, tr = float(r.designs["stiffness"][i]), float(r.designs["residual_preload"][i] / math.pi)
         ccl = ccl_unsettled(r)
-        nums = {"spearman_torque": spearman(driving_torque(r), fm), "worst_K": k, "worst_theta_r_pi": tr,
-                "worst_F_max_N": float(fm[i]), "ccl_rms_at_worst_Nm": float(ccl[i]),
-                "ccl_rms_median_Nm": float(np.nanmedian(ccl))}
+        nums = {"statistic": f"median over {len(ENSEMBLE_PERTURBATIONS)} perturbed runs" if robust else "single run",
+                "spearman_torque": spearman(driving_torque(r), fm), "worst_K": k, "worst_theta_r_pi": tr,
+                "worst_F_max_N": float(fm[i]), "median_F_max_N": float(np.nanmedian(fm)),
+                "ccl_rms_at_worst_Nm": float(ccl[i]), "ccl_rms_median_Nm": float(np.nanmedian(ccl))}
         in_region = 0.1 <= k <= 0.25 + 1e-9 and 0.5 <= tr <= 1.0 + 1e-9
         tied = np.isfinite(ccl[i]) and ccl[i] >= 2 * np.nanmedian(ccl)
         holds = abs(nums["spearman_torque"]) < 0.9 and in_region and bool(tied)
         nums.update(non_monotone=abs(nums["spearman_torque"]) < 0.9, worst_in_region=in_region, ccl_tied=bool(tied))
-        rule = "rigid F_max is not monotone in K theta_r (|Spearman| < 0.9), its maximum lies in K in [0.1, 0.25], " \
-               "theta_r in [0.5, 1] pi, and there the CCL torque RMS after latching is >= 2x the median"
+        rule = "rigid F_max (median over perturbed runs per design) is not monotone in K theta_r (|Spearman| < 0.9), " \
+               "its maximum lies in K in [0.1, 0.25], theta_r in [0.5, 1] pi, and there the CCL torque RMS after " \
+               "latching is >= 2x the median"
     elif finding == 4:
         nums = {s: {"spearman_torque": spearman(driving_torque(res[s]), res[s].indices["max_lock_torque"]),
                     "increasing_pairs": monotone_fraction(res[s].grid("max_lock_torque"), False)} for s in SYSTEMS}

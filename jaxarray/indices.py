@@ -2,7 +2,8 @@
 
 - latch time T_l: when the last latch engaged [s];
 - stabilization time T_s = t_s - T_l, t_s the earliest sample time >= T_l after which every chord
-  angle psi_i stays within ``settle_tolerance`` of its lock angle to the end of the run [s];
+  angle psi_i stays within ``settle_tolerance`` of its lock angle to the end of the run [s]
+  (``Config.settle_angle`` and ``Config.settle_measure`` choose other angles and "changes");
 - F_max: peak normal contact force at either joint over the whole run [N];
 - impulse sum: ``sum_k int_{T_l}^{T_l + window} F_Nk dt`` [N s] (window = ``impulse_window``);
 - maximum lock torque: peak |latch torque| over the run [N m].
@@ -17,16 +18,19 @@ sigmoid impulse window; see its docstring for each form and its bound against th
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from .config import Config
 from .params import Params
 from .simulate import Result
 
-__all__ = ["Indices", "compute_indices", "smooth_indices", "soft_max", "FAILED", "NOT_LATCHED", "NOT_SETTLED",
-           "WINDOW_TRUNCATED", "describe_status"]
+__all__ = ["Indices", "compute_indices", "settle_angles", "settle_excursion", "smooth_indices", "soft_max",
+           "FAILED", "NOT_LATCHED", "NOT_SETTLED", "WINDOW_TRUNCATED", "describe_status"]
 
 FAILED = 1
 NOT_LATCHED = 2
@@ -72,9 +76,67 @@ def _interp_columns(t, x, tq):
     return jnp.stack([jnp.interp(tq, t, x[:, k]) for k in range(x.shape[1])], -1)
 
 
-@jax.jit
-def compute_indices(result: Result, params: Params) -> Indices:
-    """Indices of one run (vmap for a batch)."""
+def settle_angles(result: Result, params: Params, angle: str = "chord") -> Float[Array, "n h"]:
+    """Deviation of the watched angle from its deployed value per sample and panel [rad]:
+    ``"chord"`` psi_i - theta_L,i; ``"hinge"`` theta_i - theta_L,i; ``"absolute"``: panel i's chord
+    direction in space minus its deployed direction, ``phi + sum_{k<=i} s_k (psi_k - theta_L,k)`` with
+    s_k = +1, -1, ... the hinges' deployment senses (accordion fold)."""
+    lock = jnp.asarray(params.lock_angle)
+    if angle == "hinge":
+        return result.theta - lock
+    dev = result.psi - lock
+    if angle == "chord":
+        return dev
+    sign = jnp.where(jnp.arange(dev.shape[-1]) % 2 == 0, 1.0, -1.0)
+    return result.phi[:, None] + jnp.cumsum(sign * dev, axis=-1)
+
+
+def settle_excursion(result: Result, params: Params, angle: str = "chord",
+                     measure: str = "lock") -> Float[Array, " n"]:
+    """Per sample, the largest "angle change" over the panels that the stabilization band bounds
+    [rad]: ``"lock"`` |deviation from the deployed value|, ``"final"`` |change from the run's last
+    sample|, ``"window"`` the range (max - min) over the window ``[t, t + settle_window]`` (truncated
+    at the end of the run)."""
+    dev = settle_angles(result, params, angle)
+    if measure == "lock":
+        return jnp.max(jnp.abs(dev), axis=-1)
+    if measure == "final":
+        return jnp.max(jnp.abs(dev - dev[-1]), axis=-1)
+    dt = result.t[1] - result.t[0]
+    n = dev.shape[0]
+    span = jnp.clip(jnp.floor(jnp.asarray(params.settle_window) / dt + 1e-9).astype(jnp.int32) + 1, 1, n)
+    hi, lo = _sparse_table(dev, jnp.maximum), _sparse_table(dev, jnp.minimum)
+    return jnp.max(_range_query(hi, span, jnp.maximum) - _range_query(lo, span, jnp.minimum), axis=-1)
+
+
+def _sparse_table(x, op):
+    """Levels ``T[j, k] = op(x[k : k + 2^j])`` (windows cut at the end) for j = 0 .. ceil(log2 n)."""
+    n = x.shape[0]
+    levels = [x]
+    width = 1
+    while width < n:
+        prev = levels[-1]
+        shifted = jnp.concatenate([prev[width:], prev[-1:].repeat(width, axis=0)])
+        levels.append(op(prev, shifted))
+        width *= 2
+    return jnp.stack(levels)
+
+
+def _range_query(table, span, op):
+    """``op`` over the ``span`` samples from each sample on (cut at the end), from a sparse table."""
+    n = table.shape[1]
+    level = jnp.floor(jnp.log2(span.astype(float)) + 1e-9).astype(jnp.int32)
+    tab = table[level]
+    k = jnp.arange(n)
+    right = jnp.clip(k + span - 2**level, 0, n - 1)
+    return op(tab, tab[right])
+
+
+@functools.partial(jax.jit, static_argnames="config")
+def compute_indices(result: Result, params: Params, config: Config | None = None) -> Indices:
+    """Indices of one run (vmap for a batch); ``config`` supplies the stabilization criterion
+    (``settle_angle``, ``settle_measure``; default MODEL.md §4's chord deviation from the lock angle)."""
+    config = Config() if config is None else config
     nan = jnp.nan
     t = result.t
     t_end = t[-1]
@@ -82,8 +144,8 @@ def compute_indices(result: Result, params: Params) -> Indices:
     latched = jnp.all(~jnp.isnan(result.latch_time))
     failed = result.failed
 
-    lock = jnp.asarray(params.lock_angle)
-    outside = jnp.any(jnp.abs(result.psi - lock) > params.settle_tolerance, axis=-1) & (t >= latch)
+    excursion = settle_excursion(result, params, config.settle_angle, config.settle_measure)
+    outside = (excursion > params.settle_tolerance) & (t >= latch)
     idx = jnp.arange(t.shape[0])
     last_out = jnp.max(jnp.where(outside, idx, -1))
     settled = last_out < t.shape[0] - 1

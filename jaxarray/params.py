@@ -40,11 +40,19 @@ class Params(eqx.Module):
         spring_ratio: stiffness of each hinge's torsion spring as a multiple of K (seed: 1, 1/2) [-],
         lock_angle: deployment (lock) angle of each hinge (seed: 0.5 pi, pi) [rad],
         ccl_stiffness K_c [N m/rad], ccl_damping C_c [N m s/rad],
-        latch_stiffness K_Lk [N m/rad], latch_damping C_Lk [N m s/rad], latch_free_play g_L [rad],
+        latch_stiffness K_Lk [N m/rad], latch_damping C_Lk [N m s/rad] (the stop's),
+        hook_stiffness_ratio, hook_damping_ratio: the hook's as multiples of the stop's [-],
+        latch_damping_depth d: the latch damping grows as x / (x + d) with the overlap x [rad]
+        (0: full damping at contact), latch_free_play g_L [rad], latch_overtravel delta_e: how far
+        past the lock angle the pin drops in [rad], latch_dwell tau_e: how long the hinge must stay
+        there first [s] (MODEL.md §7), ccl_pulley_radius r_p [m], ccl_pretension T_0 of each cable
+        (negative: slack) [N] and ccl_width (the slack corner's smoothing) [N m] for the tension-only
+        cable loop (``Config(ccl="cables")``),
         attitude_kp [N m/rad], attitude_kd [N m s/rad] (hub PD controller).
     Indices:
         settle_tolerance: stabilization band (seed 0.01) [rad]; impulse_window: length of the
-        impulse window after latching (assumed 2 s) [s].
+        impulse window after latching (assumed 2 s) [s]; settle_window: window of the
+        ``Config(settle_measure="window")`` stabilization criterion [s].
     Regularization (smoothed contact; the sharp law is the limit of zero widths):
         contact_width: penetration-onset width [m]; normal_epsilon: eccentricity floor in the
         normal direction [m]; friction_width: width of the friction ramp corners and of the
@@ -80,15 +88,24 @@ class Params(eqx.Module):
     latch_stiffness: Float[ArrayLike, ""] = 5.0e3
     latch_damping: Float[ArrayLike, ""] = 10.0
     latch_free_play: Float[ArrayLike, ""] = 0.0
+    hook_stiffness_ratio: Float[ArrayLike, ""] = 1.0
+    hook_damping_ratio: Float[ArrayLike, ""] = 1.0
+    latch_damping_depth: Float[ArrayLike, ""] = 0.0
+    latch_overtravel: Float[ArrayLike, ""] = 0.0
+    latch_dwell: Float[ArrayLike, ""] = 0.0
+    ccl_pulley_radius: Float[ArrayLike, ""] = 0.02
+    ccl_pretension: Float[ArrayLike, ""] = 20.0
+    ccl_width: Float[ArrayLike, ""] = 1.0e-4
     attitude_kp: Float[ArrayLike, ""] = 200.0
     attitude_kd: Float[ArrayLike, ""] = 100.0
     settle_tolerance: Float[ArrayLike, ""] = 0.01
     impulse_window: Float[ArrayLike, ""] = 2.0
+    settle_window: Float[ArrayLike, ""] = 0.5
     contact_width: Float[ArrayLike, ""] = 1.0e-8
     normal_epsilon: Float[ArrayLike, ""] = 1.0e-10
     friction_width: Float[ArrayLike, ""] = 1.0e-5
     latch_width: Float[ArrayLike, ""] = 1.0e-5
-    impact_velocity_floor: Float[ArrayLike, ""] = 1.0e-4
+    impact_velocity_floor: Float[ArrayLike, ""] = 1.0e-3
     hysteresis_width: Float[ArrayLike, ""] = 1.0e-3
 
     def replace(self, **changes) -> "Params":
@@ -135,11 +152,13 @@ _POSITIVE = (
     "panel_density", "panel_modulus", "journal_radius", "bearing_radius", "journal_modulus",
     "bearing_modulus", "friction_v1", "settle_tolerance", "impulse_window", "contact_width",
     "normal_epsilon", "friction_width", "latch_width", "impact_velocity_floor", "hysteresis_width",
+    "ccl_pulley_radius", "ccl_width", "settle_window",
 )
 _NONNEGATIVE = (
     "panel_damping", "friction", "friction_v0", "ccl_stiffness", "ccl_damping",
     "latch_stiffness", "latch_damping", "latch_free_play", "attitude_kp", "attitude_kd",
-    "spring_ratio",
+    "spring_ratio", "hook_stiffness_ratio", "hook_damping_ratio", "latch_damping_depth", "latch_overtravel",
+    "latch_dwell",
 )
 
 

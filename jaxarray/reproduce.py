@@ -58,8 +58,8 @@ __all__ = ["StudySettings", "Study", "ARTIFACTS", "STAGES", "ReproduceMismatchEr
 
 SYSTEMS = ("flexible", "rigid")
 #: Stages in run order (``fresh_*`` only when ``n_fresh > 0``).
-STAGES = ("sweep_flexible", "sweep_rigid", "fresh_flexible", "fresh_rigid", "optimize_flexible", "optimize_rigid",
-          "surrogate_errors", "findings", "figures", "report")
+STAGES = ("sweep_flexible", "sweep_rigid", "ensemble_rigid", "fresh_flexible", "fresh_rigid", "optimize_flexible",
+          "optimize_rigid", "surrogate_errors", "findings", "figures", "report")
 
 
 class ReproduceMismatchError(ValueError):
@@ -232,6 +232,23 @@ class Study:
 
         return self._stage(f"sweep_{system}", compute, lambda: load_sweep(where))
 
+    def ensemble(self) -> SweepResult:
+        """Finding 3's ensemble (stage ``ensemble_rigid``): every rigid grid design once per member of
+        :data:`jaxarray.findings.ENSEMBLE_PERTURBATIONS`, its K scaled by ``1 + eps`` (design-major)."""
+        from .findings import ensemble_designs
+        from .sweeps import design_grid, sweep
+
+        s = self.settings
+        where = self.out / "ensemble" / "rigid"
+
+        def compute():
+            grid = design_grid(s.stiffness_range, s.preload_range, s.grid)
+            k, t = ensemble_designs(np.asarray(grid.stiffness), np.asarray(grid.residual_preload))
+            return sweep(self.params, Design(stiffness=k, residual_preload=t), self.config("rigid"), out=where,
+                         resume=True, chunk_size=s.chunk_size, progress=self.progress)
+
+        return self._stage("ensemble_rigid", compute, lambda: load_sweep(where))
+
     def fresh_designs(self) -> Design:
         """The ``n_fresh`` scrambled-Sobol designs (seed 2022) inside the box."""
         from scipy.stats import qmc
@@ -315,7 +332,11 @@ class Study:
             for s in SYSTEMS:
                 opt = self.optimization(s)
                 optima[s] = {"x": opt.choice.x, "lower": opt.lower, "upper": opt.upper}
-            items = [check(k, sweeps) for k in range(1, 8)] + [check(8, sweeps, optima)]
+            from .findings import ENSEMBLE_PERTURBATIONS, ensemble_median
+
+            median = ensemble_median(self.ensemble().indices["max_contact_force"], len(ENSEMBLE_PERTURBATIONS))
+            items = ([check(k, sweeps, fmax_median=median) for k in range(1, 8)]
+                     + [check(8, sweeps, optima)])
             _write_json(path, items)
             return jsonable(items)
 
@@ -366,6 +387,7 @@ class Study:
     def stages(self) -> list[tuple[str, Callable[[], Any]]]:
         """(name, function) of every stage in run order."""
         out: list[tuple[str, Callable[[], Any]]] = [(f"sweep_{s}", lambda s=s: self.sweep(s)) for s in SYSTEMS]
+        out.append(("ensemble_rigid", self.ensemble))
         if self.settings.n_fresh:
             out += [(f"fresh_{s}", lambda s=s: self.fresh(s)) for s in SYSTEMS]
         out += [(f"optimize_{s}", lambda s=s: self.optimization(s)) for s in SYSTEMS]
@@ -611,7 +633,8 @@ def finding_sentence(item: dict[str, Any]) -> str:
                 f"{_f(n['spearman_theta_r'], 2)} with θ_r; {_pct(n['decreasing_pairs'])} of neighbouring pairs "
                 "decrease")
     if k == 3:
-        return (f"rigid F_max vs K·θ_r: Spearman {_f(n['spearman_torque'], 2)}; its maximum, "
+        return (f"rigid F_max ({n.get('statistic', 'single run')}) vs K·θ_r: Spearman {_f(n['spearman_torque'], 2)}; "
+                "its maximum, "
                 f"{_f(n['worst_F_max_N'])} N, is at K = {_f(n['worst_K'], 3)} N·m/rad, "
                 f"θ_r = {_f(n['worst_theta_r_pi'], 3)}π; the CCL torque RMS "
                 f"after latching there is {_f(n['ccl_rms_at_worst_Nm'], 3)} N·m (median over the grid "

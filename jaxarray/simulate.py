@@ -140,7 +140,7 @@ def _problem(system: ArraySystem, params: Params, design: Design, mech: Mechanis
         interface_force=lambda s, sd: system.mechanism_forces(s, sd, mech, params, design).f,
         interface_jacobians=lambda s, sd: system.mechanism_jacobians(s, sd, mech, params, design),
         fast_jacobians=lambda s, sd: system.joint_jacobians(s, sd, mech, params, design),
-        fast=4 * system.n_clearance,
+        fast=system.n_fast,
         internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
     )
 
@@ -184,7 +184,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
         t_new = (step_index + 1) * h
         problem = _problem(system, params, design, carry.mech)
         alpha, dq, taken = integ.step(problem, carry.alpha, matrix)
-        mech = system.update_mechanism_state(carry.mech, alpha.q, alpha.v, t_new, params)
+        mech = system.update_mechanism_state(carry.mech, alpha.q, alpha.v, t_new, params, h)
         out = system.mechanism_output(alpha.q, alpha.v, mech, params, design)
         force = _joint_forces(system, out, alpha.lam)
         finite = jnp.all(jnp.isfinite(alpha.q) & jnp.isfinite(alpha.v)) & jnp.all(jnp.isfinite(force))
@@ -192,7 +192,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
         keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new, old)  # noqa: E731
         if smooth:
             theta = hinge(alpha.q)
-            crossed = ok & mech.engaged & ~carry.mech.engaged
+            crossed = ok & mech.hooked & ~carry.mech.hooked
             rise = theta - carry.theta
             safe = jnp.where(jnp.abs(rise) > 0, rise, 1.0)
             frac = jnp.clip((lock_angle - carry.theta) / safe, 0.0, 1.0)
@@ -234,12 +234,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
         )
 
     def one_output(carry: _Carry, k):
-        # The iteration matrix holds the latch terms from the refresh on; a latch that will engage
-        # within this output interval (at the current hinge speed) is counted as engaged already.
-        theta, theta_dot = jax.jvp(hinge, (carry.alpha.q,), (carry.alpha.v,))
-        reach = theta + jnp.maximum(theta_dot, 0.0) * (nsub * h) >= jnp.asarray(params.lock_angle)
-        mech_j = eqx.tree_at(lambda m: m.engaged, carry.mech, carry.mech.engaged | reach)
-        matrix = integ.iteration_matrix(_problem(system, params, design, mech_j), carry.alpha)
+        matrix = integ.iteration_matrix(_problem(system, params, design, carry.mech), carry.alpha)
         carry = eqx.tree_at(lambda c: (c.peak_force, c.peak_lock), carry, (carry.force, jnp.abs(carry.lock)))
         carry, _ = jax.lax.scan(lambda c, i: (one_step(matrix, c, i), None), carry,
                                 k * nsub + jnp.arange(nsub))

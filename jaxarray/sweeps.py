@@ -124,7 +124,7 @@ def _kernel(config: Config, batched: tuple[str, ...], series: bool, devices: tup
     """The jitted chunk function for one configuration, set of batched fields and device set."""
     def one(params: Params, design: Design) -> dict:
         r = _simulate(params, design, config)
-        ind = compute_indices(r, params)
+        ind = compute_indices(r, params, config)
         out = {name: getattr(ind, name) for name in INDEX_NAMES}
         out.update(status=ind.status, failure_time=r.failure_time, hinge_latch_time=r.latch_time,
                    newton_iterations=r.newton_iterations, newton_correction=r.newton_correction)

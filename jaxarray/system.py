@@ -41,11 +41,17 @@ from .smoothing import angle_between, direction_angle, rotate
 class MechanismState(eqx.Module):
     """Discrete states carried from step to step.
 
-    engaged: latch engaged flag per hinge (persistent). latch_time: time each latch engaged [s]
-    (NaN before). approach_speed: Lankarani-Nikravesh impact-velocity memory per clearance joint [m/s].
+    engaged: the hinge has reached its stop (persistent; the stop acts from then on). hooked: the
+    latch pin has dropped in (persistent; the hook acts from then on): the hinge got
+    ``latch_overtravel`` past its lock angle and stayed there ``latch_dwell`` (both 0 by default, so
+    hooked = engaged). dwell: time the hinge has stayed at or past that angle without a break [s].
+    latch_time: time each latch hooked [s] (NaN before). approach_speed: Lankarani-Nikravesh
+    impact-velocity memory per clearance joint [m/s].
     """
 
     engaged: Bool[Array, " h"]
+    hooked: Bool[Array, " h"]
+    dwell: Float[Array, " h"]
     latch_time: Float[Array, " h"]
     approach_speed: Float[Array, " j"]
 
@@ -81,6 +87,17 @@ class ArraySystem(eqx.Module):
     @property
     def clearance(self) -> bool:
         return self.config.joints == "clearance"
+
+    @property
+    def cables(self) -> bool:
+        """Cable loop of two tension-only cables (else the linear loop)."""
+        return self.config.ccl == "cables"
+
+    @property
+    def n_fast(self) -> int:
+        """Interface coordinates whose Jacobian block is re-evaluated at every Newton iteration: the
+        clearance joints' and the hinge angles' (latch stops, hooks and cables switch within a step)."""
+        return 4 * self.n_clearance + self.n_hinges
 
     @property
     def n_clearance(self) -> int:
@@ -221,8 +238,8 @@ class ArraySystem(eqx.Module):
 
     def _hinge_torques(self, theta, theta_dot, state: MechanismState, params: Params, design: Design):
         """(total torque on each hinge angle, latch torque, cable-loop torque) [N m]."""
-        lock = latch_torque(theta, theta_dot, state.engaged, params)
-        tau_ccl, loop = ccl_torques(theta, theta_dot, params)
+        lock = latch_torque(theta, theta_dot, state.engaged, params, state.hooked)
+        tau_ccl, loop = ccl_torques(theta, theta_dot, params, cables=self.cables)
         return spring_torque(theta, design, params) + lock + tau_ccl, lock, loop
 
     def mechanism_forces(self, s, s_dot, state: MechanismState, params: Params,
@@ -261,17 +278,16 @@ class ArraySystem(eqx.Module):
         return self._stack_forces(fj, tau, phi, phi_dot, params), block(*jx, ht, kp), block(*jxd, htd, kd)
 
     def joint_jacobians(self, s, s_dot, state: MechanismState, params: Params, design: Design):
-        """(f, df/ds, df/ds_dot) with the Jacobians of the clearance-joint block only
-        (``4 n_clearance`` square): what each Newton iteration needs."""
+        """(f, df/ds, df/ds_dot) with the Jacobians of the first :attr:`n_fast` coordinates only
+        (clearance joints and hinge angles): what each Newton iteration needs."""
         joints, theta, phi = self._split(s)
         joints_dot, theta_dot, phi_dot = self._split(s_dot)
         jx, jxd, fj = self._joint_blocks(joints, joints_dot, state, params)
-        tau = self._hinge_torques(theta, theta_dot, state, params, design)[0]
+        hf = lambda th, thd: (self._hinge_torques(th, thd, state, params, design)[0],) * 2  # noqa: E731
+        (ht, htd), tau = jax.jacfwd(hf, argnums=(0, 1), has_aux=True)(theta, theta_dot)
         f = self._stack_forces(fj, tau, phi, phi_dot, params)
-        if not self.n_clearance:
-            return f, jnp.zeros((0, 0)), jnp.zeros((0, 0))
         block = jax.scipy.linalg.block_diag
-        return f, block(*jx), block(*jxd)
+        return f, block(*jx, ht), block(*jxd, htd)
 
     def internal_force(self, q, v, params: Params) -> Float[Array, " n"]:
         parts = [jnp.zeros(4)]
@@ -298,22 +314,31 @@ class ArraySystem(eqx.Module):
         h = self.n_hinges
         return MechanismState(
             engaged=jnp.zeros(h, bool),
+            hooked=jnp.zeros(h, bool),
+            dwell=jnp.zeros(h),
             latch_time=jnp.full(h, jnp.nan),
             approach_speed=jnp.full(self.n_clearance, params.impact_velocity_floor),
         )
 
-    def update_mechanism_state(self, state: MechanismState, q, v, t, params: Params) -> MechanismState:
-        """After a converged step: latch engagement (persistent) and impact-velocity memory."""
+    def update_mechanism_state(self, state: MechanismState, q, v, t, params: Params,
+                               dt: float = 0.0) -> MechanismState:
+        """After a converged step of length ``dt`` ending at ``t``: stop contact and pin engagement
+        (both persistent) and the impact-velocity memory."""
         theta = self.hinge_angles(q, params)
-        engaged = state.engaged | (theta >= jnp.asarray(params.lock_angle))
-        latch_time = jnp.where(engaged & ~state.engaged, t, state.latch_time)
+        lock = jnp.asarray(params.lock_angle)
+        engaged = state.engaged | (theta >= lock)
+        past = theta >= lock + params.latch_overtravel
+        dwell = jnp.where(past, state.dwell + dt, 0.0)
+        hooked = state.hooked | (past & (dwell >= params.latch_dwell - 0.5 * dt))  # to within half a step
+        latch_time = jnp.where(hooked & ~state.hooked, t, state.latch_time)
         s, s_dot = jax.jvp(lambda x: self.interface(x, params), (q,), (v,))
         joints, _, _ = self._split(s)
         joints_dot, _, _ = self._split(s_dot)
         speeds = [update_impact_velocity(joints[k, :2], joints_dot[k, :2], state.approach_speed[k], params)
                   for k in range(self.n_clearance)]
         approach = jnp.stack(speeds) if speeds else state.approach_speed
-        return MechanismState(engaged=engaged, latch_time=latch_time, approach_speed=approach)
+        return MechanismState(engaged=engaged, hooked=hooked, dwell=dwell, latch_time=latch_time,
+                              approach_speed=approach)
 
     def energy(self, q, v, state: MechanismState, params: Params, design: Design) -> Float[Array, ""]:
         """Total mechanical energy [J]: kinetic, strain, springs, cable loop, latches, contact,
@@ -321,8 +346,8 @@ class ArraySystem(eqx.Module):
         kinetic = 0.5 * v @ self.mass_matrix(params) @ v
         strain = sum(p.elastic_energy(self._panel_q(q, k), params) for k, p in enumerate(self.panels))
         theta = self.hinge_angles(q, params)
-        potential = (spring_potential(theta, design, params) + ccl_potential(theta, params)
-                     + latch_potential(theta, state.engaged, params)
+        potential = (spring_potential(theta, design, params) + ccl_potential(theta, params, self.cables)
+                     + latch_potential(theta, state.engaged, params, state.hooked)
                      + attitude_potential(self.hub_angle(q), params))
         if self.clearance:
             for bearing, _, journal, _ in self._hinge_frames(q, params):

@@ -247,3 +247,39 @@ def test_console_script_help():
                  "default: flexible", "default: clearance", f"default: {jaxarray.Config().dt}"):
         assert unit in text, unit
     assert "Traceback" not in sim.stderr
+
+
+def test_params_toml_round_trips_and_presets_load(capsys, tmp_path):
+    """`jaxarray params --toml` writes a file that --params reads back to the same values; --set wins over
+    the file; the shipped presets load, and 'model' holds MODEL.md §2's latch (no free play)."""
+    from jaxarray.params_file import load_params
+
+    code, out, _ = _run(capsys, ["params", "--toml", "--set", "friction=0.2"])
+    assert code == 0
+    path = tmp_path / "p.toml"
+    path.write_text(out)
+    params, changes = load_params(path)
+    assert params.friction == 0.2 and len(changes) == len(dataclasses.fields(jaxarray.Params))
+    code, out, _ = _run(capsys, ["params", "--json", "--params", str(path), "--set", "friction=0.3"])
+    data = json.loads(out)
+    assert code == 0 and data["friction"] == 0.3
+    for name in ("calibrated", "model"):
+        code, out, _ = _run(capsys, ["params", "--json", "--params", name])
+        assert code == 0
+    assert json.loads(out)["latch_free_play"] == 0.0 and json.loads(out)["latch_damping"] == 10.0
+    code, out, _ = _run(capsys, ["params", "--json", "--params", "calibrated"])
+    assert json.loads(out) == jaxarray.Params().as_dict()
+
+
+@pytest.mark.parametrize("text, word", [("friction = 'high'\n", "must be a number"),
+                                        ("frictio = 0.1\n", "unknown parameter"),
+                                        ("lock_angle = 1.0\n", "array"),
+                                        ("[params\n", "not valid TOML"),
+                                        ("[other]\nfriction = 0.1\n", "only a [params] table")])
+def test_bad_params_file_exits_2_naming_it(capsys, tmp_path, text, word):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code, _, err = _run(capsys, RUN + ["--params", str(path)])
+    assert code == 2 and word in err and "bad.toml" in err
+    code, _, err = _run(capsys, RUN + ["--params", "nosuchpreset"])
+    assert code == 2 and "nosuchpreset" in err

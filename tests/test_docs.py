@@ -69,10 +69,13 @@ MODEL_ROWS: dict[str, tuple[str, ...]] = {
 NO_MODEL_ROW = {
     # Params: the impulse window (MODEL.md §4 asks for it, no §2 row) and the smoothing widths (§3, no values)
     "impulse_window", "contact_width", "normal_epsilon", "friction_width", "latch_width", "impact_velocity_floor",
-    "hysteresis_width",
+    "hysteresis_width", "settle_window", "ccl_width",
+    # Params: the post-latch forms of MODEL.md §7 (issue 8), no §2 row
+    "hook_stiffness_ratio", "hook_damping_ratio", "latch_damping_depth", "latch_overtravel", "latch_dwell",
+    "ccl_pulley_radius", "ccl_pretension",
     # Config: model choices and numerical settings
     "system", "joints", "n_panels", "t_end", "dt", "output_interval", "newton_iterations", "newton_max_iterations",
-    "newton_tol", "gauss_points",
+    "newton_tol", "gauss_points", "ccl", "settle_angle", "settle_measure",
 }
 TABLES = {"Params": ("(`jaxarray.Params`)", ja.Params), "Config": ("(`jaxarray.Config`)", ja.Config),
           "Design": ("(`jaxarray.Design`)", ja.Design)}

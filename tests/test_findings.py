@@ -83,3 +83,66 @@ def test_finding_8_compares_the_optima_in_the_box():
         check(8, {})
     with pytest.raises(ValueError, match="1-8"):
         check(9, {})
+
+
+def test_spearman_matches_scipy_with_ties():
+    from scipy.stats import spearmanr
+
+    from jaxarray.findings import spearman
+
+    rng = np.random.default_rng(0)
+    x = np.round(rng.normal(size=40), 1)  # many ties
+    y = np.round(x + rng.normal(size=40), 0)
+    assert spearman(x, y) == pytest.approx(spearmanr(x, y).statistic, abs=1e-14)
+    x[3] = np.nan
+    ok = np.isfinite(x)
+    assert spearman(x, y) == pytest.approx(spearmanr(x[ok], y[ok]).statistic, abs=1e-14)
+    assert np.isnan(spearman(np.ones(5), np.arange(5.0)))
+
+
+def _with_ccl(res: SweepResult, rms: np.ndarray) -> SweepResult:
+    """A copy whose CCL torque series has the given RMS about its final value in the window after latching."""
+    t = np.linspace(0.0, 8.0, 801)
+    n = len(res)
+    ccl = np.zeros((n, t.size, 1))
+    sign = np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
+    for i in range(n):
+        ccl[i, :, 0] = np.where((t >= 1.0) & (t <= 3.0), rms[i] * sign, 0.0)
+    res.indices["latch_time"] = np.ones(n)
+    res.series = {"t": t, "ccl_torque": ccl}
+    return res
+
+
+def test_ccl_unsettled_is_the_rms_about_the_final_value():
+    from jaxarray.findings import ccl_unsettled
+
+    rms = np.linspace(0.1, 0.5, K.size)
+    got = ccl_unsettled(_with_ccl(fake(), rms))
+    np.testing.assert_allclose(got, rms, rtol=1e-12)
+
+
+def test_finding_3_criterion_on_the_ensemble_median():
+    from jaxarray.findings import ENSEMBLE_PERTURBATIONS, ensemble_designs, ensemble_median
+
+    worst = int(np.argmin(TORQUE))           # K = 0.1, theta_r = 0.5 pi: inside the seed's region
+    fm = 1000.0 + 100.0 * np.sin(3 * TORQUE)  # not monotone in K theta_r
+    fm[worst] = 3000.0
+    rms = np.full(K.size, 0.2)
+    rms[worst] = 0.5
+    rigid = _with_ccl(fake(max_contact_force=fm), rms)
+    item = check(3, both(fake(), rigid))
+    assert item["holds"] and item["numbers"]["statistic"] == "single run"
+    # A single chaotic run at the worst design: the ensemble median overrules it.
+    m = len(ENSEMBLE_PERTURBATIONS)
+    members = np.repeat(fm[:, None], m, axis=1)
+    members[worst] = [3000.0, 900.0, 950.0, 920.0, 980.0]
+    median = ensemble_median(members.ravel(), m)
+    assert median[worst] == 950.0
+    item = check(3, both(fake(), rigid), fmax_median=median)
+    assert not item["holds"] and not item["numbers"]["worst_in_region"]
+    # Monotone in the drive fails; an untied CCL fails.
+    assert not check(3, both(fake(), _with_ccl(fake(max_contact_force=TORQUE), rms)))["holds"]
+    rigid = _with_ccl(fake(max_contact_force=fm), np.full(K.size, 0.2))
+    assert not check(3, both(fake(), rigid))["numbers"]["ccl_tied"]
+    k, t = ensemble_designs(K[:2], TH[:2])
+    assert k.shape == (2 * m,) and k[1] == pytest.approx(K[0] * (1 + ENSEMBLE_PERTURBATIONS[1]))

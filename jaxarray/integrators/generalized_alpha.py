@@ -11,10 +11,11 @@ Newton (modified): the iteration matrix is
 ``J = [[M + (gamma' C + K)/beta', Phi_q^T], [Phi_q, 0]]`` with beta' = (1 - alpha_m) /
 (h^2 beta (1 - alpha_f)) and gamma' = gamma / (h beta), the constraint rows scaled by beta'.
 It is split into a slowly varying part J_s (mass, the bodies' internal stiffness and damping,
-constraint gradients, and the hinge and hub torques' stiffness and damping), inverted once per
-refresh, and the clearance joints' part ``G_f^T H G_f`` (contact and friction) in their r = 4 per
-joint interface coordinates, re-evaluated at every iteration (contact onsets inside a step need
-it) and applied by the Woodbury identity with an r x r solve (r = 8 for the seed). So a step
+constraint gradients, and the hub controller's stiffness and damping), inverted once per
+refresh, and the fast part ``G_f^T H G_f`` of the clearance joints (contact and friction, r = 4 per
+joint) and the hinge torques (springs, latch stops and hooks, cable loop; 1 per hinge),
+re-evaluated at every iteration (contact onsets and latch or cable switches inside a step need
+it) and applied by the Woodbury identity with an r x r solve (r = 10 for the seed). So a step
 costs a few matrix-vector products, force evaluations and one small solve per iteration, and no
 n x n factorization.
 """
@@ -55,9 +56,9 @@ class StepProblem(eqx.Module):
     """Callables of one configuration at fixed parameters (closed over by the caller).
 
     The generalized force is ``Q = internal_force(q, v) + ds/dq^T interface_force(s, s_dot)``
-    with ``s = interface(q)``. The first ``fast`` interface coordinates (the clearance joints) have
-    their block of the iteration matrix re-evaluated at every Newton iteration; the rest (hinge
-    and hub torques: springs, cable loop, latches, controller) are folded into the refreshed part.
+    with ``s = interface(q)``. The first ``fast`` interface coordinates (clearance joints, hinge
+    angles) have their block of the iteration matrix re-evaluated at every Newton iteration; the
+    rest (the hub controller) is folded into the refreshed part.
     constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force;
     interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); fast_jacobians(s, s_dot) -> the same
     with the Jacobians of the first ``fast`` coordinates only; mass: M.
