@@ -137,15 +137,41 @@ def summarize(res: dict) -> dict:
     return out
 
 
+def table(paths: list[str]) -> str:
+    """A Markdown table of the stored probes: one row per setting."""
+    rows = ["| setting | system | overrides | T_s ρ_K | T_s ρ_θr | T_s median [s] | unsettled | F_max worst at (K, θ_r/π) "
+            "| F_max ρ(Kθ_r) | I_Σ median, 2 s [N s] | I_Σ median, 3.5 s [N s] |", "|" + "---|" * 11]
+    for path in paths:
+        with open(path) as f:
+            data = json.load(f)
+        for name, r in data.items():
+            s = summarize(r)
+            ts = s["T_s[chord,lock]"]
+            f3 = s.get("F3", {})
+            over = ", ".join(f"{k}={v:g}" for k, v in r["overrides"].items()) + (", ccl=cables" if r["ccl"] == "cables" else "")
+            i35 = np.nanmedian(r["impulse[3.5]"]) if "impulse[3.5]" in r else float("nan")
+            rows.append(f"| {name} | {r['system']} | {over or 'MODEL.md §2'} | {ts['rho_K']:+.2f} | {ts['rho_theta']:+.2f} | "
+                        f"{ts['median']:.2f} | {ts['unsettled']} | ({f3.get('worst_K', float('nan')):.2g}, "
+                        f"{f3.get('worst_theta_r_pi', float('nan')):.2g}) | {f3.get('rho_torque', float('nan')):+.2f} | "
+                        f"{s['impulse_median']:.1f} | {i35:.1f} |")
+    return "\n".join(rows) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--system", default="rigid", choices=("rigid", "flexible"))
     ap.add_argument("--grid", default="5x5")
     ap.add_argument("--t-end", type=float, default=8.0)
     ap.add_argument("--chunk", type=int, default=50)
-    ap.add_argument("--setting", action="append", required=True)
+    ap.add_argument("--setting", action="append")
     ap.add_argument("--out")
+    ap.add_argument("--table", nargs="+", metavar="PROBE.json", help="print a Markdown table of stored probes")
     args = ap.parse_args()
+    if args.table:
+        print(table(args.table), end="")
+        return
+    if not args.setting:
+        ap.error("--setting is required (or --table)")
     grid = tuple(int(x) for x in args.grid.split("x"))
     settings = [parse_setting(s) for s in args.setting]
     res = run(args.system, settings, grid, args.t_end, args.chunk)

@@ -29,7 +29,9 @@ class Config:
     most a step may take while its last correction stays above newton_tol.
     newton_tol: largest accepted last Newton correction of a coordinate (m for positions, - for
     slopes); a step above it, or a non-finite state, marks the run as failed. Friction stick-slip
-    transitions can hold Newton in a 2-cycle of ~5e-7 in a slope coordinate, below the default.
+    transitions can hold Newton in a 2-cycle of ~5e-7 in a slope coordinate, and latch stop/hook contacts
+    of a flexible panel's root slope (with free play) in one of up to 2.2e-6 (measured), below the
+    default (1e-6 before issue 8).
     gauss_points: Gauss-Legendre points per ANCF element for the elastic forces.
     ccl: cable-loop form, ``"linear"`` (a linear spring-damper on the mismatch) or ``"cables"``
     (two tension-only cables with pretension; MODEL.md §7).
@@ -50,7 +52,7 @@ class Config:
     rho_inf: float = 0.8
     newton_iterations: int = 3
     newton_max_iterations: int = 20
-    newton_tol: float = 1.0e-6
+    newton_tol: float = 1.0e-5
     gauss_points: int = 5
     ccl: Literal["linear", "cables"] = "linear"
     settle_angle: Literal["chord", "hinge", "absolute"] = "chord"

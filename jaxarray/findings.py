@@ -16,7 +16,7 @@ from scipy.stats import spearmanr
 from .results import SweepResult
 
 __all__ = ["FINDINGS", "check", "check_optima", "spearman", "monotone_fraction", "driving_torque", "ccl_unsettled",
-           "ENSEMBLE_PERTURBATIONS", "ensemble_designs", "ensemble_median"]
+           "ENSEMBLE_PERTURBATIONS", "ensemble_designs", "ensemble_median", "latch_and_later_peaks"]
 
 SYSTEMS = ("flexible", "rigid")
 
@@ -80,6 +80,26 @@ def ccl_unsettled(r: SweepResult) -> np.ndarray:
     return out
 
 
+def latch_and_later_peaks(r: SweepResult, transient: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """Per design, the peak contact force [N] within ``transient`` s of either hinge latching (the latch
+    shocks) and after the last latch + ``transient`` (the post-latch vibration the seed's finding 3 blames)."""
+    n = len(r)
+    shock, later = np.full(n, np.nan), np.full(n, np.nan)
+    if r.series is None or "contact_force_peak" not in r.series:
+        return shock, later
+    t = r.series["t"]
+    peak = np.max(r.series["contact_force_peak"], axis=-1)
+    for i in range(n):
+        hinge = np.asarray(r.hinge_latch_time[i], float)
+        if not np.all(np.isfinite(hinge)):
+            continue
+        near = np.any(np.abs(t[:, None] - hinge[None, :]) <= transient, axis=1)
+        shock[i] = float(np.max(peak[i, near]))
+        after = t > hinge.max() + transient
+        later[i] = float(np.max(peak[i, after])) if after.any() else np.nan
+    return shock, later
+
+
 def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
           fmax_median: np.ndarray | None = None) -> dict:
     """Criterion and numbers of finding 1-8 for sweeps ``res`` (by system) over one grid; finding 8 needs
@@ -116,6 +136,10 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
                 "spearman_torque": spearman(driving_torque(r), fm), "worst_K": k, "worst_theta_r_pi": tr,
                 "worst_F_max_N": float(fm[i]), "median_F_max_N": float(np.nanmedian(fm)),
                 "ccl_rms_at_worst_Nm": float(ccl[i]), "ccl_rms_median_Nm": float(np.nanmedian(ccl))}
+        shock, later = latch_and_later_peaks(r)
+        nums.update(latch_shock_median_N=float(np.nanmedian(shock)), post_latch_peak_median_N=float(np.nanmedian(later)),
+                    post_latch_above_shock=int(np.sum(later > shock)),
+                    spearman_torque_post_latch_peak=spearman(driving_torque(r), later))
         in_region = 0.1 <= k <= 0.25 + 1e-9 and 0.5 <= tr <= 1.0 + 1e-9
         tied = np.isfinite(ccl[i]) and ccl[i] >= 2 * np.nanmedian(ccl)
         holds = abs(nums["spearman_torque"]) < 0.9 and in_region and bool(tied)

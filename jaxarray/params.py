@@ -70,7 +70,7 @@ class Params(eqx.Module):
     panel_thickness: Float[ArrayLike, ""] = 0.01
     panel_density: Float[ArrayLike, ""] = 400.0
     panel_modulus: Float[ArrayLike, ""] = 4.0e9
-    panel_damping: Float[ArrayLike, ""] = 1.0e-3
+    panel_damping: Float[ArrayLike, ""] = 3.0e-4
     journal_radius: Float[ArrayLike, ""] = 0.01
     bearing_radius: Float[ArrayLike, ""] = 0.01005
     journal_modulus: Float[ArrayLike, ""] = 207.0e9
@@ -85,12 +85,12 @@ class Params(eqx.Module):
     lock_angle: Float[ArrayLike, " hinges"] = (0.5 * math.pi, math.pi)
     ccl_stiffness: Float[ArrayLike, ""] = 50.0
     ccl_damping: Float[ArrayLike, ""] = 0.5
-    latch_stiffness: Float[ArrayLike, ""] = 5.0e3
-    latch_damping: Float[ArrayLike, ""] = 10.0
-    latch_free_play: Float[ArrayLike, ""] = 0.0
+    latch_stiffness: Float[ArrayLike, ""] = 3.0e3
+    latch_damping: Float[ArrayLike, ""] = 80.0
+    latch_free_play: Float[ArrayLike, ""] = 0.03
     hook_stiffness_ratio: Float[ArrayLike, ""] = 1.0
     hook_damping_ratio: Float[ArrayLike, ""] = 1.0
-    latch_damping_depth: Float[ArrayLike, ""] = 0.0
+    latch_damping_depth: Float[ArrayLike, ""] = 0.015
     latch_overtravel: Float[ArrayLike, ""] = 0.0
     latch_dwell: Float[ArrayLike, ""] = 0.0
     ccl_pulley_radius: Float[ArrayLike, ""] = 0.02

@@ -183,7 +183,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
     def one_step(matrix, carry: _Carry, step_index):
         t_new = (step_index + 1) * h
         problem = _problem(system, params, design, carry.mech)
-        alpha, dq, taken = integ.step(problem, carry.alpha, matrix)
+        alpha, dq, taken = integ.step(problem, carry.alpha, matrix, active=~carry.failed)
         mech = system.update_mechanism_state(carry.mech, alpha.q, alpha.v, t_new, params, h)
         out = system.mechanism_output(alpha.q, alpha.v, mech, params, design)
         force = _joint_forces(system, out, alpha.lam)

@@ -209,7 +209,9 @@ def test_params_json_lists_the_defaults(capsys):
     assert data["hub_mass"] == 100.0
     assert data["restitution"] == 0.9 and data["friction"] == 0.1
     assert data["lock_angle"] == pytest.approx([0.5 * math.pi, math.pi])
-    assert data["ccl_stiffness"] == 50.0 and data["latch_stiffness"] == 5.0e3
+    assert data["ccl_stiffness"] == 50.0
+    # Calibrated in issue 8 (README "Calibration"); MODEL.md §2 had 5e3 N m/rad and no free play.
+    assert data["latch_stiffness"] == 3.0e3 and data["latch_free_play"] == 0.03
     assert set(data) == {f.name for f in dataclasses.fields(jaxarray.Params)}
 
 

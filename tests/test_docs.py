@@ -24,7 +24,7 @@ from jaxarray.cli import _build_parser
 ROOT = Path(__file__).resolve().parent.parent
 GUIDE = ROOT / "docs" / "user_guide.md"
 MODEL = ROOT.parent / "shared" / "reference" / "MODEL.md"
-TAGS = ("seed", "standard", "assumed", "—")
+TAGS = ("seed", "standard", "assumed", "calibrated", "—")
 RTOL = 1e-9
 
 #: The MODEL.md §2 row(s) of each field, by a substring of the row's "quantity" cell. Fields not listed here
@@ -200,7 +200,10 @@ def test_tags_match_model(tables):
                 assert len(hits) == 1, f"{kind}.{name}: {len(hits)} MODEL.md §2 rows contain {key!r}"
                 tags.add(hits[0])
             assert len(tags) == 1, f"{kind}.{name}: its MODEL.md rows disagree ({tags})"
-            assert row["tag"] == tags.pop(), f"{kind}.{name}: guide tag {row['tag']!r} differs from MODEL.md"
+            model_tag = tags.pop()
+            # An assumed value calibrated in issue 8 (MODEL.md §7's policy) is tagged "calibrated".
+            ok = row["tag"] == model_tag or (row["tag"] == "calibrated" and model_tag == "assumed")
+            assert ok, f"{kind}.{name}: guide tag {row['tag']!r} differs from MODEL.md"
 
 
 def _subcommands() -> dict[str, argparse.ArgumentParser]:

@@ -25,8 +25,14 @@ from scipy.optimize import brentq
 import jaxarray  # noqa: F401  (enables float64)
 from jaxarray.mechanisms import ccl_potential, ccl_torques, latch_potential, latch_torque
 from jaxarray.params import Params
+from jaxarray.params_file import load_params
 
 LOCK = np.array([0.5 * math.pi, math.pi])
+MODEL = load_params("model")[0]  # MODEL.md §2: the latch without free play or damping depth
+
+
+def _p(**changes) -> Params:
+    return MODEL.replace(**changes)
 
 
 def _mismatch_thetas(m):
@@ -78,7 +84,7 @@ def _latch_sharp(x, xd, g, ks, cs, kh, ch, d, hooked=True):
 
 @pytest.mark.parametrize("d", [0.0, 0.01])
 def test_latch_stop_hook_depth(d):
-    p = Params(latch_free_play=0.02, hook_stiffness_ratio=3.0, hook_damping_ratio=0.5, latch_damping_depth=d)
+    p = _p(latch_free_play=0.02, hook_stiffness_ratio=3.0, hook_damping_ratio=0.5, latch_damping_depth=d)
     ks, cs = 5.0e3, 10.0
     for x in (-0.05, -0.021, -0.01, 0.001, 0.03):
         for xd in (-1.0, 0.7):
@@ -113,7 +119,7 @@ def _bounce(params: Params, torque: float, inertia: float, gap: float, t_end: fl
 def test_bouncing_ball_series():
     """Impact times of a panel settling on a linear spring-damper stop under a constant torque."""
     k, c, inertia, torque, gap = 5.0e3, 10.0, 0.5, 0.5, 0.02
-    p = Params(latch_stiffness=k, latch_damping=c, latch_width=1e-9)
+    p = _p(latch_stiffness=k, latch_damping=c, latch_width=1e-9)
     ts, x, _ = _bounce(p, torque, inertia, gap, 1.5)
     # Impacts: upward crossings of x = 0.
     up = np.nonzero((x[:-1] < 0) & (x[1:] >= 0))[0]
@@ -160,7 +166,7 @@ def test_depth_damping_restitution_falls_with_speed():
     """d >> penetration: the stop is Hunt-Crossley-like, e(v) from the exact integral, falling with v."""
     k, inertia, d = 5.0e3, 0.5, 2.0
     c = 400.0  # alpha = C / (d k) = 0.04 s/rad
-    p = Params(latch_stiffness=k, latch_damping=c, latch_damping_depth=d, latch_width=1e-9)
+    p = _p(latch_stiffness=k, latch_damping=c, latch_damping_depth=d, latch_width=1e-9)
     alpha = c / (d * k)
     measured = []
     for v0 in (0.3, 1.5):

@@ -26,6 +26,7 @@ from jaxarray.mechanisms import (
     spring_torque,
 )
 from jaxarray.params import Design, Params
+from jaxarray.params_file import load_params
 
 LOCK = np.array([0.5 * math.pi, math.pi])  # MODEL.md §2
 KC, CC = 50.0, 0.5
@@ -35,7 +36,8 @@ KP, KD = 200.0, 100.0
 
 @pytest.fixture(scope="module")
 def params():
-    return Params()
+    """MODEL.md §2's values (the "model" preset; the package defaults carry the issue-8 calibration)."""
+    return load_params("model")[0]
 
 
 @pytest.mark.parametrize(

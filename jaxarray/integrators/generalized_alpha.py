@@ -148,8 +148,11 @@ class GeneralizedAlpha(eqx.Module):
         y = inverse @ u
         return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g_fast)
 
-    def step(self, problem: StepProblem, state: AlphaState, matrix: IterationMatrix):
-        """One step. Returns (new state, max |last Newton correction of q|, Newton iterations taken)."""
+    def step(self, problem: StepProblem, state: AlphaState, matrix: IterationMatrix, active=True):
+        """One step. Returns (new state, max |last Newton correction of q|, Newton iterations taken).
+
+        ``active = False`` (e.g. a run already failed and frozen) takes only the fixed iterations, so under
+        ``vmap`` a frozen member does not hold the whole batch in the adaptive tail."""
         am, af, gamma, beta = self.coefficients
         h, bp, gp = self.h, self.beta_prime, self.gamma_prime
         n = state.q.shape[0]
@@ -192,7 +195,7 @@ class GeneralizedAlpha(eqx.Module):
 
         def needed(c):
             k, (_, _, dq) = c
-            return (k < self.iterations) | ((k < self.max_iterations) & (dq > self.tol))
+            return (k < self.iterations) | (active & (k < self.max_iterations) & (dq > self.tol))
 
         start = (state.a, state.lam, jnp.asarray(jnp.inf))
         if self.max_iterations > self.iterations:
