@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 
 import jax
@@ -31,6 +30,7 @@ import numpy as np
 import jaxarray as ja
 from jaxarray.findings import spearman
 from jaxarray.optimize import ASA
+from jaxarray.params_file import load_params
 
 #: Searched values: (name, lower, upper, log-scale). Ranges: MODEL.md §7 (latch damping: damping ratio
 #: 0.02-1 on the latched panel's inertia ~0.67 kg m^2 at 5e3 N m/rad -> C 2-120 N m s/rad).
@@ -70,13 +70,15 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=8.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--impulse-target", type=float, default=8.0)
+    ap.add_argument("--newton-tol", type=float, default=1e-6)
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     grid = tuple(int(x) for x in args.grid.split("x"))
     designs = ja.design_grid(shape=grid)
     nd = len(designs.stiffness)
     k0, t0 = np.asarray(designs.stiffness), np.asarray(designs.residual_preload)
-    config = ja.Config(system="rigid", t_end=args.t_end)
+    # newton_tol 1e-6 as when docs/calibration/asa_rigid.json was made (the default is 1e-5 since).
+    config = ja.Config(system="rigid", t_end=args.t_end, newton_tol=args.newton_tol)
     dims = len(SPACE)
     asa = ASA(args.population, np.zeros(dims), 0.0, 1.0)
     params_asa = asa.default_params
@@ -90,7 +92,7 @@ def main() -> None:
     def evaluate(u: np.ndarray) -> np.ndarray:
         vals = to_values(u)
         n = len(u)
-        p = ja.Params().replace(**{name: np.repeat(v, nd) for name, v in vals.items()})
+        p = load_params("model")[0].replace(**{name: np.repeat(v, nd) for name, v in vals.items()})
         res = ja.sweep(p, ja.Design(stiffness=np.tile(k0, n), residual_preload=np.tile(t0, n)), config,
                        chunk_size=n * nd, progress=False)
         costs = []

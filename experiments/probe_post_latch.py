@@ -1,6 +1,7 @@
 """Probe study of the assumed post-latch values (issue 8): which findings hold under which values.
 
-Each *setting* is a set of Params overrides (any assumed field) plus the cable-loop form; all the
+Each *setting* is a set of Params overrides (any assumed field; over MODEL.md §2's values, the
+``model`` preset, unless ``--params`` says otherwise) plus the cable-loop form; all the
 settings of one form run as one vmapped batch over the (K, theta_r) grid, and every stabilization-time
 definition (``Config.settle_angle`` x ``settle_measure``) is evaluated on the same runs. For each
 setting the script prints and stores (``--out``, JSON) the criteria of findings 2, 3 and 7 (tie-corrected
@@ -26,6 +27,7 @@ from scipy.stats import spearmanr
 
 import jaxarray as ja
 from jaxarray.indices import compute_indices
+from jaxarray.params_file import load_params
 from jaxarray.simulate import _simulate
 
 WINDOWS = (0.5, 1.0, 2.0, 3.5)
@@ -75,7 +77,7 @@ def _kernel(config: ja.Config, fields: tuple[str, ...]):
 
 
 def run(system: str, settings: list[tuple[str, dict, str]], grid: tuple[int, int], t_end: float,
-        chunk: int = 50) -> dict[str, dict]:
+        chunk: int = 50, base: ja.Params | None = None) -> dict[str, dict]:
     designs = ja.design_grid(shape=grid)
     n = len(designs.stiffness)
     results = {}
@@ -83,7 +85,7 @@ def run(system: str, settings: list[tuple[str, dict, str]], grid: tuple[int, int
         group = [s for s in settings if s[2] == ccl]
         fields = tuple(sorted({k for s in group for k in s[1]})) or ("friction",)
         config = ja.Config(system=system, t_end=t_end, ccl=ccl)
-        base = ja.Params()
+        base = load_params("model")[0] if base is None else base
         values = {f: np.concatenate([np.full(n, s[1].get(f, getattr(base, f)), float) for s in group]) for f in fields}
         k = np.tile(np.asarray(designs.stiffness), len(group))
         tr = np.tile(np.asarray(designs.residual_preload), len(group))
@@ -139,8 +141,9 @@ def summarize(res: dict) -> dict:
 
 def table(paths: list[str]) -> str:
     """A Markdown table of the stored probes: one row per setting."""
-    rows = ["| setting | system | overrides | T_s ρ_K | T_s ρ_θr | T_s median [s] | unsettled | F_max worst at (K, θ_r/π) "
-            "| F_max ρ(Kθ_r) | I_Σ median, 2 s [N s] | I_Σ median, 3.5 s [N s] |", "|" + "---|" * 11]
+    rows = ["| setting | system | overrides | T_s ρ_K | T_s ρ_θr | T_s median [s] | unsettled "
+            "| F_max worst at (K, θ_r/π) | F_max ρ(Kθ_r) | I_Σ median, 2 s [N s] | I_Σ median, 3.5 s [N s] |",
+            "|" + "---|" * 11]
     for path in paths:
         with open(path) as f:
             data = json.load(f)
@@ -148,12 +151,14 @@ def table(paths: list[str]) -> str:
             s = summarize(r)
             ts = s["T_s[chord,lock]"]
             f3 = s.get("F3", {})
-            over = ", ".join(f"{k}={v:g}" for k, v in r["overrides"].items()) + (", ccl=cables" if r["ccl"] == "cables" else "")
+            over = ", ".join(f"{k}={v:g}" for k, v in r["overrides"].items())
+            over += ", ccl=cables" if r["ccl"] == "cables" else ""
             i35 = np.nanmedian(r["impulse[3.5]"]) if "impulse[3.5]" in r else float("nan")
-            rows.append(f"| {name} | {r['system']} | {over or 'MODEL.md §2'} | {ts['rho_K']:+.2f} | {ts['rho_theta']:+.2f} | "
-                        f"{ts['median']:.2f} | {ts['unsettled']} | ({f3.get('worst_K', float('nan')):.2g}, "
-                        f"{f3.get('worst_theta_r_pi', float('nan')):.2g}) | {f3.get('rho_torque', float('nan')):+.2f} | "
-                        f"{s['impulse_median']:.1f} | {i35:.1f} |")
+            nan = float("nan")
+            rows.append(f"| {name} | {r['system']} | {over or 'MODEL.md §2'} | {ts['rho_K']:+.2f} | "
+                        f"{ts['rho_theta']:+.2f} | {ts['median']:.2f} | {ts['unsettled']} | "
+                        f"({f3.get('worst_K', nan):.2g}, {f3.get('worst_theta_r_pi', nan):.2g}) | "
+                        f"{f3.get('rho_torque', nan):+.2f} | {s['impulse_median']:.1f} | {i35:.1f} |")
     return "\n".join(rows) + "\n"
 
 
@@ -164,6 +169,8 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=8.0)
     ap.add_argument("--chunk", type=int, default=50)
     ap.add_argument("--setting", action="append")
+    ap.add_argument("--params", default="model",
+                    help="the values the overrides start from: a preset or TOML file (default: model, MODEL.md §2)")
     ap.add_argument("--out")
     ap.add_argument("--table", nargs="+", metavar="PROBE.json", help="print a Markdown table of stored probes")
     args = ap.parse_args()
@@ -174,7 +181,7 @@ def main() -> None:
         ap.error("--setting is required (or --table)")
     grid = tuple(int(x) for x in args.grid.split("x"))
     settings = [parse_setting(s) for s in args.setting]
-    res = run(args.system, settings, grid, args.t_end, args.chunk)
+    res = run(args.system, settings, grid, args.t_end, args.chunk, load_params(args.params)[0])
     for name, r in res.items():
         r["summary"] = summarize(r)
         print(name, json.dumps(r["summary"], default=float))

@@ -137,7 +137,8 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
                 "worst_F_max_N": float(fm[i]), "median_F_max_N": float(np.nanmedian(fm)),
                 "ccl_rms_at_worst_Nm": float(ccl[i]), "ccl_rms_median_Nm": float(np.nanmedian(ccl))}
         shock, later = latch_and_later_peaks(r)
-        nums.update(latch_shock_median_N=float(np.nanmedian(shock)), post_latch_peak_median_N=float(np.nanmedian(later)),
+        nums.update(latch_shock_median_N=float(np.nanmedian(shock)),
+                    post_latch_peak_median_N=float(np.nanmedian(later)),
                     post_latch_above_shock=int(np.sum(later > shock)),
                     spearman_torque_post_latch_peak=spearman(driving_torque(r), later))
         in_region = 0.1 <= k <= 0.25 + 1e-9 and 0.5 <= tr <= 1.0 + 1e-9

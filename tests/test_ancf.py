@@ -18,7 +18,7 @@ import scipy.linalg
 
 import jaxarray  # noqa: F401  (enables float64)
 from jaxarray.bodies.ancf import ANCFPanel
-from jaxarray.params import Params
+from jaxarray.params_file import load_params
 
 # Default panel (MODEL.md §2), written out independently of Params.
 L, B, H, E, RHO = 1.0, 0.5, 0.01, 4.0e9, 400.0
@@ -43,7 +43,7 @@ def _rot(a):
 
 @pytest.fixture(scope="module")
 def params():
-    return Params()
+    return load_params("model")[0]  # MODEL.md §2 (the defaults carry the issue-8 calibration)
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ from jaxarray.mechanisms import (
     spring_potential,
     spring_torque,
 )
-from jaxarray.params import Design, Params
+from jaxarray.params import Design
 from jaxarray.params_file import load_params
 
 LOCK = np.array([0.5 * math.pi, math.pi])  # MODEL.md §2

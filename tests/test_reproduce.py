@@ -77,9 +77,11 @@ def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
     params, config = ja.Params(), ja.Config(system="rigid", t_end=5.0)
     ind = ja.compute_indices(ja.simulate(params, ja.Design(k, th * math.pi), config), params)
     assert rows["latch_time [s]"][1] == pytest.approx(float(ind.latch_time), abs=2 * config.dt)
-    assert rows["impulse_sum [N s]"][1] == pytest.approx(float(ind.impulse_sum), rel=1e-2)
-    # F_max of the clearance joints is a chaotic impact peak: ~1e-4 apart between compiled programs
-    assert rows["max_contact_force [N]"][1] == pytest.approx(float(ind.max_contact_force), rel=1e-2)
+    # With the calibrated latch (free play) a rigid run rattles in the play after latching, and the impacts
+    # amplify round-off: the same design in two compiled programs differs by 2.0 % in the impulse sum (measured);
+    # F_max of the clearance joints is a chaotic impact peak (5.7 % apart here, measured).
+    assert rows["impulse_sum [N s]"][1] == pytest.approx(float(ind.impulse_sum), rel=5e-2)
+    assert rows["max_contact_force [N]"][1] == pytest.approx(float(ind.max_contact_force), rel=0.1)
     assert 1.5 - 1e-9 <= rows["latch_time [s]"][0] <= 2.5 + 1e-9        # the surrogate's choice is feasible
 
 

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import jaxarray as ja
+from jaxarray.params_file import load_params
 from jaxarray.results import INDEX_NAMES
 from jaxarray.robust import (
     RobustSettings,
@@ -77,7 +78,8 @@ def test_good_spec_and_example_load(tmp_path):
     bound = example.bound()
     pm = bound["panel_modulus"]  # "±5 %" of the nominal 4e9 Pa
     assert isinstance(pm, Uniform) and (pm.low, pm.high) == pytest.approx((3.8e9, 4.2e9), rel=1e-12)
-    assert bound["latch_stiffness"].mean == 5.0e3 and bound["latch_stiffness"].std == pytest.approx(500.0)
+    nominal = float(ja.Params().latch_stiffness)  # "±10 %" of the default (3e3 N m/rad since issue 8)
+    assert bound["latch_stiffness"].mean == nominal and bound["latch_stiffness"].std == pytest.approx(0.1 * nominal)
 
 
 @pytest.mark.parametrize("text", ['relative = "±5 %"', 'relative = "5%"', "relative = 0.05", 'relative = "5 %"'])
@@ -249,7 +251,7 @@ def test_statistics_and_convergence_against_numpy():
 
 
 RIGID = ja.Config(system="rigid", t_end=2.0)
-PARAMS = ja.Params(impulse_window=0.3)
+PARAMS = load_params("model")[0].replace(impulse_window=0.3)  # MODEL.md §2: settles within the 2 s run
 
 
 def test_zero_width_uncertainty_gives_the_nominal_result():

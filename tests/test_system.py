@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import jaxarray as ja
+from jaxarray.params_file import load_params
 from jaxarray.simulate import _simulate
 
 DESIGN = ja.Design(0.3, 1.5 * math.pi)
@@ -62,11 +63,12 @@ def test_stiff_flexible_panel_reproduces_rigid_panel(rigid_ideal):
 
 @pytest.fixture(scope="module")
 def deployments():
-    """Rigid panels, ideal joints, a full deployment at three cable-loop stiffnesses."""
+    """Rigid panels, ideal joints, a full deployment at three cable-loop stiffnesses (MODEL.md §2's zero-play
+    latch: the model preset)."""
     config = ja.Config(system="rigid", joints="ideal", t_end=5.0, dt=1e-4, output_interval=1e-4)
     k_c = jnp.array([50.0, 500.0, 5000.0])
     design = ja.Design(0.5, 2.5 * math.pi)
-    r = jax.vmap(lambda k: _simulate(ja.Params().replace(ccl_stiffness=k), design, config))(k_c)
+    r = jax.vmap(lambda k: _simulate(load_params("model")[0].replace(ccl_stiffness=k), design, config))(k_c)
     return r, k_c, design
 
 
@@ -92,7 +94,7 @@ def test_latches_engage_at_lock_angles_and_hold_the_static_deflection(deployment
     """Each latch engages on the first step with theta_i >= theta_Li; after settling, the hinges sit
     at the static equilibrium of springs, cable loop and latch springs (a 2 x 2 linear solve)."""
     r, k_c, design = deployments
-    p = ja.Params()
+    p = load_params("model")[0]  # the latched statics of MODEL.md §3's zero-play latch
     lock = np.array(p.lock_angle)
     t = np.asarray(r.t[0])
     theta = np.asarray(r.theta[0])
