@@ -42,8 +42,7 @@ def _read(path: Path) -> dict:
         raise InvalidParameterError(f"parameter file {str(path)!r}: cannot be read ({e.strerror or e})") from None
     except tomllib.TOMLDecodeError as e:
         raise InvalidParameterError(f"parameter file {str(path)!r}: not valid TOML ({e})") from None
-    tables = sorted(k for k, v in data.items() if isinstance(v, dict))
-    if tables and tables != ["params"] or "params" in data:
+    if "params" in data or any(isinstance(v, dict) for v in data.values()):
         extra = sorted(set(data) - {"params"})
         if extra or not isinstance(data["params"], dict):
             raise InvalidParameterError(f"parameter file {str(path)!r}: only a [params] table is allowed "

@@ -266,16 +266,13 @@ class ArraySystem(eqx.Module):
 
     def mechanism_jacobians(self, s, s_dot, state: MechanismState, params: Params, design: Design):
         """(f, df/ds, df/ds_dot): each block depends only on its own interface coordinates, so the
-        Jacobians are block-diagonal and formed block by block (4 x 4 per joint, h x h, 1 x 1)."""
-        joints, theta, phi = self._split(s)
-        joints_dot, theta_dot, phi_dot = self._split(s_dot)
-        jx, jxd, fj = self._joint_blocks(joints, joints_dot, state, params)
-        hf = lambda th, thd: (self._hinge_torques(th, thd, state, params, design)[0],) * 2  # noqa: E731
-        (ht, htd), tau = jax.jacfwd(hf, argnums=(0, 1), has_aux=True)(theta, theta_dot)
+        Jacobians are block-diagonal and formed block by block (4 x 4 per joint, h x h, 1 x 1): the
+        fast blocks of :meth:`joint_jacobians` and the hub controller's."""
+        f, fs, fsd = self.joint_jacobians(s, s_dot, state, params, design)
         kp = -jnp.asarray(params.attitude_kp).reshape(1, 1)
         kd = -jnp.asarray(params.attitude_kd).reshape(1, 1)
         block = jax.scipy.linalg.block_diag
-        return self._stack_forces(fj, tau, phi, phi_dot, params), block(*jx, ht, kp), block(*jxd, htd, kd)
+        return f, block(fs, kp), block(fsd, kd)
 
     def joint_jacobians(self, s, s_dot, state: MechanismState, params: Params, design: Design):
         """(f, df/ds, df/ds_dot) with the Jacobians of the first :attr:`n_fast` coordinates only
