@@ -74,7 +74,7 @@ def _designs(n: int):
     import numpy as np
 
     import jaxarray as ja
-    from jaxarray.sweeps import design_grid
+    from jaxarray.design import design_grid
 
     r = math.isqrt(n)
     if r * r == n and n > 1:

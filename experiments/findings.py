@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 
 import jaxarray as ja
+from jaxarray.design import design_grid
 from jaxarray.findings import check
 from jaxarray.plots import plot_response_surfaces, plot_series_by_preload, plot_system_comparison
 from jaxarray.results import PER_DESIGN_NAMES, SweepResult, jsonable
-from jaxarray.sweeps import design_grid, sweep
+from jaxarray.sweeps import sweep
 
 SYSTEMS = ("flexible", "rigid")
 #: Assumed values (MODEL.md §2) each finding may hinge on, probed at FACTORS times the default or

@@ -27,7 +27,8 @@ from .indices import Indices, compute_indices, describe_status  # noqa: E402
 
 __all__ += ["Indices", "compute_indices", "describe_status"]
 
+from .design import design_grid  # noqa: E402
 from .results import SweepResult, load_sweep  # noqa: E402
-from .sweeps import design_grid, expand, sweep  # noqa: E402
+from .sweeps import expand, sweep  # noqa: E402
 
 __all__ += ["SweepResult", "design_grid", "expand", "load_sweep", "sweep"]

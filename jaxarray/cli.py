@@ -14,6 +14,7 @@ import math
 import re
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,6 +22,7 @@ import numpy as np
 
 from . import __version__
 from .config import Config
+from .design import LATCH_RANGE, PRELOAD_RANGE, STIFFNESS_RANGE
 from .indices import compute_indices
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params
 from .params_file import load_params, params_toml
@@ -127,6 +129,15 @@ def parse_angle(text: str, name: str = "angle") -> float:
         ) from None
 
 
+def _plain_number(text: str, name: str) -> float:
+    """A number for a field that is not an angle (multiples of pi are refused there)."""
+    try:
+        return float(text)
+    except ValueError:
+        hint = " (multiples of pi are for angle fields only)" if "pi" in text.lower() or "π" in text else ""
+        raise ValueError(f"{name} = {text.strip()!r} is not a number{hint}") from None
+
+
 def _finite(name: str, value: float, positive: bool = True) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{name} = {value!r} is not finite")
@@ -176,11 +187,16 @@ def parse_set(items: Sequence[str], params: Params | None = None) -> tuple[Param
             raise ValueError(f"--set {item!r} must have the form NAME=VALUE")
         if name not in names:
             raise ValueError(f"--set {name} = {raw!r}: unknown parameter (see `jaxarray params`)")
+        if name in changes:
+            raise ValueError(f"--set {name} is given twice (= {changes[name]!r} and = {raw!r}); give it once")
         default = getattr(params, name)
         parts = [p for p in raw.split(",") if p.strip()]
         if not parts:
             raise ValueError(f"{name} = {raw!r}: no value given")
-        values = [parse_angle(p, name) for p in parts]
+        if PARAM_UNITS.get(name, ("",))[0] == "rad":
+            values = [parse_angle(p, name) for p in parts]
+        else:
+            values = [_plain_number(p, name) for p in parts]
         if isinstance(default, (tuple, list)):
             if len(values) != len(default):
                 raise ValueError(f"{name} = {raw!r} needs {len(default)} comma-separated values")
@@ -232,6 +248,12 @@ def _add_params_options(p: argparse.ArgumentParser) -> None:
                         "VALUE in its SI unit")
 
 
+def _add_allow_large(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-large", action="store_true",
+                   help=f"run even beyond {MAX_DESIGN_STEPS:.0e} design-steps or {MAX_OUTPUT_BYTES // 2**30} GiB of "
+                        "outputs (refused otherwise, with the estimate)")
+
+
 def _base_params(args: argparse.Namespace) -> Params:
     """The Params of ``--params`` (a preset or a TOML file), or the defaults."""
     if getattr(args, "params", None) is None:
@@ -244,8 +266,9 @@ def _build_parser() -> _Parser:
         prog="jaxarray",
         description="Simulate the deployment of a two-panel solar array with clearance joints "
                     "(JAX; SI units throughout).",
-        epilog="Exit codes: 0 ok, 2 invalid input, 3 the simulation failed (diverged), 130 a sweep was "
-               "interrupted (rerun it with --resume). "
+        epilog="Exit codes: 0 ok, 2 invalid input or an unusable file (a one-line 'error: ...' naming the "
+               "parameter or file), 3 the simulation failed (diverged), 130 a sweep was interrupted (rerun it "
+               "with --resume). A Python traceback is never expected: it is a bug, please report it. "
                "Run `jaxarray COMMAND --help` for the options of a command.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser,
@@ -282,6 +305,7 @@ def _build_parser() -> _Parser:
     sim.add_argument("--plot", metavar="FIG.png",
                      help="also plot the run to this file (format from the extension: png, pdf, svg...)")
     sim.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    _add_allow_large(sim)
 
     _add_sensitivity_parser(sub)
     _add_sweep_parser(sub)
@@ -337,10 +361,10 @@ def _add_sweep_parser(sub) -> None:
     )
     sw.add_argument("--grid", type=_grid, default=(5, 5), metavar="NKxNT",
                     help="grid size: N_K stiffness values x N_THETA preload values (default: 5x5)")
-    sw.add_argument("--stiffness-range", type=_range("stiffness"), nargs=2, default=(0.1, 0.5),
+    sw.add_argument("--stiffness-range", type=_range("stiffness"), nargs=2, default=STIFFNESS_RANGE,
                     metavar=("LO", "HI"), help="stiffness K range [N m/rad], > 0 (default: 0.1 0.5)")
     sw.add_argument("--preload-range", type=_range("residual_preload", angle=True), nargs=2,
-                    default=(0.5 * math.pi, 2.5 * math.pi), metavar=("LO", "HI"),
+                    default=PRELOAD_RANGE, metavar=("LO", "HI"),
                     help="residual preload theta_r range [rad], >= 0, radians or multiples of pi "
                          "(default: 0.5pi 2.5pi)")
     sw.add_argument("--vary", metavar="NAME=V1,V2,...",
@@ -362,6 +386,7 @@ def _add_sweep_parser(sub) -> None:
     series.add_argument("--no-series", dest="series", action="store_const", const=False,
                         help="keep only the indices")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_allow_large(sw)
 
 
 def _add_plot_parser(sub) -> None:
@@ -385,7 +410,8 @@ def _add_plot_parser(sub) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweeps import SweepMismatchError, describe_progress, design_grid, expand, sweep
+    from .design import design_grid
+    from .sweeps import SweepMismatchError, describe_progress, expand, sweep
 
     try:
         config = _config(args)
@@ -410,6 +436,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             designs, params = expand(designs, params, name, values)
             vary, grid_shape = (name, values), None
         keep_series = args.series if args.series is not None else designs.stiffness.shape[0] <= 100
+        check_work(config, int(designs.stiffness.shape[0]), keep_series, args.allow_large)
+        check_writable(args.out, "--out", folder=True)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -606,6 +634,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
             asa_evaluations=args.asa_evaluations, population_size=args.population, generations=args.generations,
             n_verify=args.verify, tolerance=args.tolerance, max_rounds=1 if args.no_verify else args.max_rounds,
             seed=args.seed)
+        check_writable(args.out, "--out", folder=True)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -760,7 +789,7 @@ def _add_robust_parser(sub) -> None:
                     help="least probability that the latch time is in range (default: %(default)s)")
     rb.add_argument("--chance", choices=("normal", "empirical"), default="normal",
                     help="model of P(latch time in range) between designs (default: %(default)s)")
-    rb.add_argument("--latch-range", type=_range("latch time"), nargs=2, default=(1.5, 3.5), metavar=("LO", "HI"),
+    rb.add_argument("--latch-range", type=_range("latch time"), nargs=2, default=LATCH_RANGE, metavar=("LO", "HI"),
                     help="expected latch time [s] (default: 1.5 3.5)")
     rb.add_argument("--chunk-size", type=_count("chunk-size"), default=None, metavar="N",
                     help="designs per compiled call (default 25 per device)")
@@ -780,6 +809,7 @@ def _cmd_robust(args: argparse.Namespace) -> int:
                                   kappa=args.kappa, p_min=args.p_min, chance=args.chance,
                                   latch_range=tuple(args.latch_range),
                                   convergence_sizes=tuple(n for n in (4, 8, 16, 32, 64, 128) if n <= args.n_fresh))
+        check_writable(args.out, "--out", folder=True)
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -874,6 +904,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if args.seed is not None:
             changes["optimization"] = dataclasses.replace(base.optimization, seed=int(args.seed))
         settings = dataclasses.replace(base, **changes) if changes else base
+        check_writable(args.out, "--out", folder=True)
     except (ValueError, InvalidParameterError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -935,6 +966,57 @@ def _config(args: argparse.Namespace) -> Config:
                   settle_measure=args.settle_measure)
 
 
+#: Largest run the CLI starts without --allow-large: design-steps (about 11 h at 20 us per design-step)
+#: and bytes of output held in memory.
+MAX_DESIGN_STEPS = 2 * 10**9
+MAX_OUTPUT_BYTES = 8 * 2**30
+
+
+def _output_floats_per_sample(config: Config, series: bool) -> int:
+    """Upper estimate of the float64 values one design keeps per output sample."""
+    n_q = 6 + config.n_panels * (4 * (config.n_elements + 1) if config.system == "flexible" else 6)
+    return 3 * n_q + 16 * config.n_panels + 8 if series else 0
+
+
+def check_work(config: Config, n_designs: int, series: bool, allow_large: bool = False) -> None:
+    """Refuse (InvalidParameterError with the estimate) a run beyond :data:`MAX_DESIGN_STEPS` or
+    :data:`MAX_OUTPUT_BYTES` unless ``allow_large``."""
+    steps = n_designs * config.n_steps
+    nbytes = 8 * n_designs * (config.n_outputs + 1) * _output_floats_per_sample(config, series)
+    if allow_large:
+        return
+    if steps > MAX_DESIGN_STEPS:
+        raise InvalidParameterError(
+            f"{n_designs} design(s) x {config.n_steps} steps = {steps:.3g} design-steps, more than "
+            f"{MAX_DESIGN_STEPS:.0e} (about {steps * 20e-6 / 3600:.3g} h of CPU); pass --allow-large to run it")
+    if nbytes > MAX_OUTPUT_BYTES:
+        raise InvalidParameterError(
+            f"the outputs would take about {nbytes / 2**30:.3g} GiB in memory (more than "
+            f"{MAX_OUTPUT_BYTES / 2**30:g} GiB); raise --output-interval, or pass --allow-large")
+
+
+def check_writable(path: str, what: str, folder: bool = False) -> None:
+    """Refuse, before any work, a ``path`` we could not write: an existing path of the wrong kind, or a
+    place where neither it nor its nearest existing parent folder is writable."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    if p.exists():
+        if folder != p.is_dir():
+            raise InvalidParameterError(f"{what} {path!r} is {'a file' if folder else 'a folder'}; it must be "
+                                        f"{'a folder' if folder else 'a file name'}")
+        target = p if folder else p.parent
+    else:
+        target = p.parent
+        while not target.exists() and target != target.parent:
+            target = target.parent
+        if not target.is_dir():
+            raise InvalidParameterError(f"{what} {path!r}: {target} is a file, not a folder")
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise InvalidParameterError(f"{what} {path!r}: {target} is not writable")
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     # Everything is validated before the first compile.
     try:
@@ -943,7 +1025,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         design = Design(stiffness=args.stiffness, residual_preload=args.residual_preload)
         validate_params(params, n_hinges=config.n_panels)
         validate_design(design)
+        check_work(config, 1, True, args.allow_large)
+        if args.save:
+            check_writable(args.save, "--save")
         if args.plot:
+            check_writable(args.plot, "--plot")
             from .plots import supported_formats
 
             ext = args.plot.rsplit(".", 1)[-1].lower() if "." in args.plot else ""
@@ -1049,27 +1135,56 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    warnings.formatwarning = _one_line_warning
     try:
-        if args.command == "params":
-            return _cmd_params(args)
-        if args.command == "sweep":
-            return _cmd_sweep(args)
-        if args.command == "plot":
-            return _cmd_plot(args)
-        if args.command == "optimize":
-            return _cmd_optimize(args)
-        if args.command == "robust":
-            return _cmd_robust(args)
-        if args.command == "sensitivity":
-            return _cmd_sensitivity(args)
-        if args.command == "reproduce":
-            return _cmd_reproduce(args)
-        return _cmd_simulate(args)
+        return _dispatch(args)
     except BrokenPipeError:  # e.g. `jaxarray params | head`
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except _expected_errors() as e:
+        print(f"error: {_one_line(e)}", file=sys.stderr)
+        return 2
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split()) or type(e).__name__
+    if isinstance(e, OSError) and e.filename is not None and str(e.filename) not in text:
+        text = f"{e.filename}: {text}"
+    return text
+
+
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"warning: {' '.join(str(message).split())}\n"
+
+
+def _expected_errors() -> tuple[type[BaseException], ...]:
+    """The errors that mean bad input or an unusable file (exit 2, one line); anything else is a bug and
+    keeps its traceback."""
+    from .optimize.archive import ArchiveError
+    from .reproduce import ReproduceMismatchError
+    from .sweeps import SweepMismatchError
+
+    return (InvalidParameterError, SweepMismatchError, ReproduceMismatchError, ArchiveError, OSError)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "params":
+        return _cmd_params(args)
+    if args.command == "sweep":
+        return _cmd_sweep(args)
+    if args.command == "plot":
+        return _cmd_plot(args)
+    if args.command == "optimize":
+        return _cmd_optimize(args)
+    if args.command == "robust":
+        return _cmd_robust(args)
+    if args.command == "sensitivity":
+        return _cmd_sensitivity(args)
+    if args.command == "reproduce":
+        return _cmd_reproduce(args)
+    return _cmd_simulate(args)
 
 
 if __name__ == "__main__":

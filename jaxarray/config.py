@@ -11,7 +11,30 @@ from typing import Literal
 
 from .params import InvalidParameterError
 
-__all__ = ["Config"]
+__all__ = ["Config", "MAX_STEPS"]
+
+
+#: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
+_MULTIPLE_RTOL = 1e-9
+#: Most time steps one run may take (1e9 steps of 2e-5 s is 5.5 hours of simulated time).
+MAX_STEPS = 10**9
+
+
+def _check_multiple(name: str, value: float, unit_name: str, unit: float) -> None:
+    """Refuse ``value`` unless it is a whole number of ``unit`` (so outputs fall where their times say)."""
+    q = value / unit
+    n = round(q)
+    if n >= 1 and abs(q - n) <= _MULTIPLE_RTOL * q:
+        return
+    lo, hi = max(1, math.floor(q)), math.ceil(q)
+    if unit_name == "dt":
+        near = sorted({value / hi, value / lo})
+        fix = f"dt = {' or '.join(f'{v:.6g}' for v in near)}"
+    else:
+        near = sorted({lo * unit, hi * unit})
+        fix = f"{name} = {' or '.join(f'{v:.6g}' for v in near)}"
+    raise InvalidParameterError(f"{name} = {value!r} is not a whole number of {unit_name} = {unit!r} "
+                                f"({q:.6g}); nearest valid: {fix}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -21,9 +44,10 @@ class Config:
     system: ``"flexible"`` (panels are planar ANCF beams) or ``"rigid"`` (rigid NCF panels).
     joints: ``"clearance"`` (journal-bearing contact) or ``"ideal"`` (pinned revolute joints).
     n_panels: panels in the chain (seed: 2). n_elements: ANCF elements per panel (seed: 5).
-    t_end: simulated time [s]. dt: fixed time step [s]. output_interval: sampling interval of
-    the outputs [s] (rounded to a whole number of steps); the iteration matrix is refreshed
-    once per output interval.
+    t_end: simulated time [s], a whole number of output intervals. dt: fixed time step [s], a whole
+    fraction of the output interval. output_interval: sampling interval of the outputs [s]; the
+    iteration matrix is refreshed once per output interval. Values that are not whole multiples (to
+    1e-9) are refused with the nearest valid ones, so the outputs are sampled where their times say.
     rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping).
     newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
     most a step may take while its last correction stays above newton_tol.
@@ -90,6 +114,12 @@ class Config:
         if self.output_interval > self.t_end:
             raise InvalidParameterError(
                 f"output_interval = {self.output_interval!r} must not exceed t_end = {self.t_end!r}"
+            )
+        _check_multiple("output_interval", self.output_interval, "dt", self.dt)
+        _check_multiple("t_end", self.t_end, "output_interval", self.output_interval)
+        if self.n_steps > MAX_STEPS:
+            raise InvalidParameterError(
+                f"t_end / dt = {self.t_end!r} / {self.dt!r} is {self.n_steps:.3g} steps, more than {MAX_STEPS:.0e}"
             )
 
     @property

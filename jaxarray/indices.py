@@ -30,14 +30,39 @@ from .params import Params
 from .simulate import Result
 
 __all__ = ["Indices", "compute_indices", "settle_angles", "settle_excursion", "smooth_indices", "soft_max",
-           "FAILED", "NOT_LATCHED", "NOT_SETTLED", "WINDOW_TRUNCATED", "describe_status"]
+           "FAILED", "NOT_LATCHED", "NOT_SETTLED", "WINDOW_TRUNCATED", "describe_status", "INDEX_NAMES",
+           "INDEX_UNITS", "INDEX_LABELS", "INDEX_SYMBOLS", "INDEX_TEX", "UNIT_TEXT", "index_label", "STATUS_MESSAGES"]
+
+#: The evaluation indices stored per design, in table order, with their SI units, labels and symbols.
+INDEX_NAMES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
+INDEX_UNITS = {"latch_time": "s", "stabilization_time": "s", "max_contact_force": "N", "impulse_sum": "N s",
+               "max_lock_torque": "N m"}
+INDEX_LABELS = {"latch_time": "latch time", "stabilization_time": "stabilization time",
+                "max_contact_force": "max contact force", "impulse_sum": "impulse sum",
+                "max_lock_torque": "max lock torque"}
+#: Plain-text symbols (tables, reports) and their matplotlib math forms (figures).
+INDEX_SYMBOLS = {"latch_time": "T_l", "stabilization_time": "T_s", "max_contact_force": "F_max",
+                 "impulse_sum": "I_sum", "max_lock_torque": "M_lock"}
+INDEX_TEX = {"latch_time": "$T_l$", "stabilization_time": "$T_s$", "max_contact_force": "$F_{max}$",
+             "impulse_sum": r"$I_\Sigma$", "max_lock_torque": r"$M_{lock}$"}
+#: Units as figures print them.
+UNIT_TEXT = {"N m": "N·m", "N s": "N·s", "N m/rad": "N·m/rad"}
+
+
+def index_label(name: str, symbol: bool = False) -> str:
+    """``"latch time [s]"`` (with ``symbol``: ``"latch time $T_l$ [s]"``): the index name with its unit."""
+    unit = INDEX_UNITS[name]
+    text = INDEX_LABELS.get(name, name.replace("_", " "))
+    if symbol and name in INDEX_TEX:
+        text += " " + INDEX_TEX[name]
+    return f"{text} [{UNIT_TEXT.get(unit, unit)}]"
 
 FAILED = 1
 NOT_LATCHED = 2
 NOT_SETTLED = 4
 WINDOW_TRUNCATED = 8
 
-_MESSAGES = {
+STATUS_MESSAGES = {
     FAILED: "the run diverged",
     NOT_LATCHED: "not every latch engaged",
     NOT_SETTLED: "the panels did not settle before the end of the run",
@@ -69,7 +94,7 @@ class Indices(eqx.Module):
 
 def describe_status(status: int) -> list[str]:
     """The reasons encoded in a status bit set."""
-    return [msg for bit, msg in _MESSAGES.items() if status & bit]
+    return [msg for bit, msg in STATUS_MESSAGES.items() if status & bit]
 
 
 def _interp_columns(t, x, tq):

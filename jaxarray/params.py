@@ -15,7 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-__all__ = ["Params", "Design", "InvalidParameterError", "validate_params", "validate_design"]
+__all__ = ["Params", "Design", "InvalidParameterError", "validate_params", "validate_design", "validate_single",
+           "FIELD_NDIM"]
 
 
 class InvalidParameterError(ValueError):
@@ -163,7 +164,12 @@ _NONNEGATIVE = (
 
 
 def _check(name: str, value, ok, requirement: str) -> None:
-    v = np.asarray(value, dtype=float)
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} = {value!r} is not a number (a {type(value).__name__})") from None
+    if v.size == 0:
+        raise InvalidParameterError(f"{name} = {value!r} holds no value")
     if not np.all(np.isfinite(v)):
         raise InvalidParameterError(f"{name} = {_fmt(v)} is not finite")
     if not np.all(ok(v)):
@@ -214,3 +220,23 @@ def validate_design(design: Design) -> None:
     """Reject non-positive stiffness or a negative or non-finite residual preload."""
     _check("stiffness", design.stiffness, lambda v: v > 0, "> 0")
     _check("residual_preload", design.residual_preload, lambda v: v >= 0, ">= 0")
+
+
+#: Dimensions of one design's value of each field (0 for scalars, 1 for the per-hinge vectors).
+FIELD_NDIM = {f.name: np.ndim(f.default) for f in dataclasses.fields(Params)}
+
+
+def validate_single(params: Params, design: Design) -> None:
+    """Refuse batched values where one design is simulated (outside ``vmap``): each design field a scalar,
+    each Params field its own shape (a scalar, or one value per hinge), naming the field."""
+    for name in ("stiffness", "residual_preload"):
+        shape = np.shape(getattr(design, name))
+        if shape != ():
+            raise InvalidParameterError(f"design {name} has shape {shape}; one run takes a scalar (use jax.vmap, "
+                                        "or jaxarray.sweep, for several designs)")
+    for name, ndim in FIELD_NDIM.items():
+        shape = np.shape(getattr(params, name))
+        if len(shape) != ndim:
+            want = "a scalar" if ndim == 0 else "one value per hinge"
+            raise InvalidParameterError(f"{name} has shape {shape}; one run takes {want} (use jax.vmap, or "
+                                        "jaxarray.sweep, to batch)")

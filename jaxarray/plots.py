@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .indices import FAILED, NOT_LATCHED, NOT_SETTLED, WINDOW_TRUNCATED
-from .results import INDEX_NAMES, INDEX_UNITS, SweepResult
+from .results import INDEX_NAMES, INDEX_UNITS, SweepResult, save_figure
 from .simulate import Result
 
 __all__ = ["plot_run", "supported_formats", "plot_response_surfaces", "plot_series_by_preload",
@@ -117,7 +117,7 @@ def plot_run(result: Result, path: str | os.PathLike, title: str | None = None,
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path
 
 
@@ -168,7 +168,7 @@ def _save(fig, out_dir: str | os.PathLike, stem: str, formats: Sequence[str]) ->
     paths = []
     for fmt in formats:
         path = out / f"{stem}.{fmt.lstrip('.')}"
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, dpi=120)
         paths.append(path)
     return paths
 

@@ -16,6 +16,7 @@ import numpy as np
 from .config import Config
 from .kinematics import body_outlines_series, journal_eccentricity_series
 from .params import Params
+from .results import save_figure
 from .simulate import Result
 
 __all__ = ["frame_indices", "animate_deployment", "plot_journal_orbit"]
@@ -160,5 +161,5 @@ def plot_journal_orbit(result: Result, params: Params, config: Config, path: str
                  f"journal orbits in the bearings ({config.system} panels, {config.joints} joints)")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path

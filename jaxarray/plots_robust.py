@@ -19,6 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .results import save_figure
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -167,6 +169,6 @@ def save_figures(study: RobustStudy, out_dir: str | Path, dpi: int = 120) -> dic
     for name, make in (("design_space", design_space_figure), ("distributions", distributions_figure),
                        ("convergence", convergence_figure), ("sensitivity", sensitivity_figure)):
         path = out / f"{name}.png"
-        make(study).savefig(path, dpi=dpi)
+        save_figure(make(study), path, dpi=dpi)
         paths[f"figure_{name}"] = path
     return paths

@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .results import save_figure  # noqa: E402
 from .sensitivity import INDEX_NAMES, INDEX_UNITS, SensitivityMap  # noqa: E402
 
 __all__ = ["plot_sensitivity_map"]
@@ -66,6 +67,6 @@ def plot_sensitivity_map(smap: SensitivityMap, path: str | os.PathLike, names: S
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path

@@ -28,7 +28,6 @@ import hashlib
 import json
 import math
 import os
-import pickle
 import platform
 import time
 from collections.abc import Callable, Sequence
@@ -38,7 +37,9 @@ from typing import Any
 import numpy as np
 
 from .config import Config
+from .design import PRELOAD_RANGE, STIFFNESS_RANGE, sobol_designs
 from .findings import FINDINGS, check
+from .optimize.archive import ArchiveError, load_optimization_archive, save_optimization_archive
 from .optimize.hierarchical import HierarchicalSettings, Optimization, optimize_design
 from .params import Design, Params
 from .results import (
@@ -52,6 +53,7 @@ from .results import (
     optimization_summary,
     save_optimization,
     write_table,
+    write_text,
 )
 
 __all__ = ["StudySettings", "Study", "ARTIFACTS", "STAGES", "ReproduceMismatchError", "run_artifact"]
@@ -83,8 +85,8 @@ class StudySettings:
     """
 
     grid: tuple[int, int] = (5, 5)
-    stiffness_range: tuple[float, float] = (0.1, 0.5)
-    preload_range: tuple[float, float] = (0.5 * math.pi, 2.5 * math.pi)
+    stiffness_range: tuple[float, float] = STIFFNESS_RANGE
+    preload_range: tuple[float, float] = PRELOAD_RANGE
     t_end: float = 8.0
     n_fresh: int = 16
     optimization: HierarchicalSettings = HierarchicalSettings()
@@ -169,8 +171,16 @@ class Study:
 
     def _open_record(self) -> dict[str, Any]:
         fp = _digest({"settings": self.settings.fingerprint(), "params": _params_dict(self.params)})
+        if self.out.exists() and not self.out.is_dir():
+            raise ReproduceMismatchError(f"{self.out} is a file, not a study folder; choose another --out")
         if self.record_path.exists():
-            rec = json.loads(self.record_path.read_text())
+            try:
+                rec = json.loads(self.record_path.read_text())
+                if not (isinstance(rec, dict) and isinstance(rec.get("stages"), dict)):
+                    raise ValueError("not a study record")
+            except (OSError, UnicodeDecodeError, ValueError) as e:
+                raise ReproduceMismatchError(f"{self.record_path} is unreadable ({e}); delete the folder or use "
+                                             "another --out") from None
             if rec.get("fingerprint") != fp:
                 raise ReproduceMismatchError(
                     f"{self.out} holds a study run with other settings or parameters (quick = "
@@ -201,7 +211,7 @@ class Study:
                 self._record["stages"][name]["reused"] = True
                 self._cache[name] = value
                 return value
-            except (OSError, ValueError, KeyError, EOFError, AttributeError, ImportError, pickle.UnpicklingError) as e:
+            except (OSError, ValueError, KeyError, EOFError) as e:
                 self.log(f"{name}: stored result unreadable ({e}); computing it again")
         start = time.perf_counter()
         self.log(f"{name}: running")
@@ -220,7 +230,8 @@ class Study:
     # -- stages -------------------------------------------------------------------------------------------
     def sweep(self, system: str) -> SweepResult:
         """The grid sweep of ``system`` with time series (stage ``sweep_<system>``)."""
-        from .sweeps import design_grid, sweep
+        from .design import design_grid
+        from .sweeps import sweep
 
         s = self.settings
         where = self.out / "sweeps" / system
@@ -235,8 +246,9 @@ class Study:
     def ensemble(self) -> SweepResult:
         """Finding 3's ensemble (stage ``ensemble_rigid``): every rigid grid design once per member of
         :data:`jaxarray.findings.ENSEMBLE_PERTURBATIONS`, its K scaled by ``1 + eps`` (design-major)."""
+        from .design import design_grid
         from .findings import ensemble_designs
-        from .sweeps import design_grid, sweep
+        from .sweeps import sweep
 
         s = self.settings
         where = self.out / "ensemble" / "rigid"
@@ -251,12 +263,8 @@ class Study:
 
     def fresh_designs(self) -> Design:
         """The ``n_fresh`` scrambled-Sobol designs (seed 2022) inside the box."""
-        from scipy.stats import qmc
-
         s = self.settings
-        u = qmc.Sobol(2, scramble=True, seed=2022).random(s.n_fresh)
-        (k0, k1), (t0, t1) = s.stiffness_range, s.preload_range
-        return Design(stiffness=k0 + (k1 - k0) * u[:, 0], residual_preload=t0 + (t1 - t0) * u[:, 1])
+        return sobol_designs(s.n_fresh, s.stiffness_range, s.preload_range, seed=2022)
 
     def fresh(self, system: str) -> SweepResult | None:
         """The held-out Sobol designs of ``system`` (stage ``fresh_<system>``; None if ``n_fresh`` is 0)."""
@@ -272,7 +280,7 @@ class Study:
     def optimization(self, system: str) -> Optimization:
         """The hierarchical optimization of ``system`` with verification (stage ``optimize_<system>``)."""
         where = self.out / "optimize" / system
-        pkl = where / "optimization.pkl"
+        archive = where / "optimization_state.npz"
 
         def compute():
             result = self.sweep(system)
@@ -282,13 +290,15 @@ class Study:
             opt = optimize_design(result, self.settings.optimization, simulate=True, verify_dir=where / "verify",
                                   progress=self.progress, log=lambda line: self.log(f"optimize {system}: {line}"))
             save_optimization(where, opt, reference)
-            with atomic_open(pkl, "wb") as fh:
-                pickle.dump(opt, fh)
+            save_optimization_archive(archive, opt)
             return opt
 
         def load():
-            with open(pkl, "rb") as fh:
-                return pickle.load(fh)
+            opt = load_optimization_archive(archive)
+            expected = (system, self.config(system).joints, self.settings.optimization)
+            if (opt.system, opt.joints, opt.settings) != expected:
+                raise ArchiveError(f"{archive}: holds another optimization ({opt.system}/{opt.joints})")
+            return opt
 
         return self._stage(f"optimize_{system}", compute, load)
 
@@ -507,7 +517,7 @@ def _table_optimum(system: str, stem: str) -> Callable[[Study], list[Path]]:
         d.mkdir(parents=True, exist_ok=True)
         csv = write_table(d / f"{stem}.csv", ["quantity", "surrogate", "simulation", "relative_error"], rows)
         md = d / f"{stem}.md"
-        md.write_text("\n".join(_optimum_table(summary)) + "\n")
+        write_text(md, "\n".join(_optimum_table(summary)) + "\n")
         return [md, csv]
 
     return make
@@ -520,7 +530,7 @@ def _table4(study: Study) -> list[Path]:
     d.mkdir(parents=True, exist_ok=True)
     lines, rows, header = _redesign_table(rigid, flexible)
     md = d / "table4_rigid_redesign.md"
-    md.write_text("\n".join(lines) + "\n")
+    write_text(md, "\n".join(lines) + "\n")
     return [md, write_table(d / "table4_rigid_redesign.csv", header, rows)]
 
 
@@ -592,7 +602,7 @@ def _optimum_table(summary: dict[str, Any]) -> list[str]:
 
 
 def _redesign_table(rigid: dict[str, Any], flexible: dict[str, Any]):
-    from .optimize.hierarchical import distance_between
+    from .design import distance_between
 
     objectives = rigid["objectives"]
     ref = flexible["optimum"]["x"]

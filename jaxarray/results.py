@@ -40,18 +40,15 @@ from typing import Any
 import numpy as np
 
 from .config import Config
-from .indices import _MESSAGES, FAILED, Indices, describe_status
-from .params import Design, Params
+from .indices import FAILED, INDEX_NAMES, INDEX_UNITS, STATUS_MESSAGES, Indices, describe_status
+from .params import Design, InvalidParameterError, Params
 from .simulate import Result
 
-__all__ = ["save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep", "load_sweep", "write_csv",
-           "atomic_open", "INDEX_NAMES", "INDEX_UNITS", "SERIES_NAMES", "PER_DESIGN_NAMES", "save_optimization",
+__all__ = ["ResultsFileError", "save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep",
+           "load_sweep", "write_csv", "atomic_open", "write_text", "save_figure", "INDEX_NAMES", "INDEX_UNITS",
+           "SERIES_NAMES", "PER_DESIGN_NAMES", "save_optimization",
            "optimization_summary", "optimization_markdown", "write_table"]
 
-#: The evaluation indices stored per design, in table order.
-INDEX_NAMES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
-INDEX_UNITS = {"latch_time": "s", "stabilization_time": "s", "max_contact_force": "N", "impulse_sum": "N s",
-               "max_lock_torque": "N m"}
 #: Per-design run information a sweep stores besides the indices.
 PER_DESIGN_NAMES = ("status", "failure_time", "hinge_latch_time", "newton_iterations", "newton_correction")
 #: Time series a sweep can keep per design (``t`` is shared).
@@ -68,9 +65,36 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
     completes, so an interrupted write never leaves a half-written file under the real name."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, mode, **kwargs) as fh:
-        yield fh
-    os.replace(tmp, path)
+    try:
+        with open(tmp, mode, **kwargs) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    with contextlib.suppress(OSError):  # make the rename itself durable (not possible on every platform)
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
+    with atomic_open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def save_figure(fig: Any, path: str | os.PathLike, dpi: int = 120) -> Path:
+    """Save a matplotlib figure to ``path`` atomically, in the format its suffix names."""
+    path = Path(path)
+    with atomic_open(path) as fh:
+        fig.savefig(fh, format=path.suffix.lstrip(".") or "png", dpi=dpi)
+    return path
 
 
 def jsonable(value: Any) -> Any:
@@ -128,16 +152,22 @@ def save_run(path: str | os.PathLike, result: Result, indices: Indices | dict | 
         arrays[f"theta{i + 1}"] = theta[..., i]
     meta = run_meta(params, design, config, indices)
     arrays["meta"] = np.array(json.dumps(meta, allow_nan=False))
-    with open(path, "wb") as fh:
+    with atomic_open(path) as fh:
         np.savez_compressed(fh, **arrays)
     return path
 
 
 def load_run(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a file written by :func:`save_run`: a dict of numpy arrays, with ``meta`` parsed to a dict."""
-    with np.load(Path(path), allow_pickle=False) as data:
-        out: dict[str, Any] = {name: data[name] for name in data.files if name != "meta"}
-        out["meta"] = json.loads(str(data["meta"])) if "meta" in data.files else {}
+    """Read a file written by :func:`save_run`: a dict of numpy arrays, with ``meta`` parsed to a dict.
+    Raises :class:`ResultsFileError` naming the file if it cannot be read."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            out: dict[str, Any] = {name: data[name] for name in data.files if name != "meta"}
+            out["meta"] = json.loads(str(data["meta"])) if "meta" in data.files else {}
+    except Exception as e:  # noqa: BLE001 - see load_sweep
+        raise ResultsFileError(f"{path}: not a readable jaxarray run ({type(e).__name__}: {e})") from None
+    if not isinstance(out["meta"], dict):
+        raise ResultsFileError(f"{path}: its meta is not a JSON object")
     return out
 
 
@@ -210,7 +240,7 @@ def _sweep_meta(result: SweepResult) -> dict:
         "varied": sorted(result.varied),
         "grid_shape": list(result.grid_shape) if result.grid_shape else None,
         "units": {"stiffness": "N m/rad", "residual_preload": "rad", **INDEX_UNITS},
-        "status_bits": {str(bit): msg for bit, msg in _MESSAGES.items()},
+        "status_bits": {str(bit): msg for bit, msg in STATUS_MESSAGES.items()},
         "series": sorted(result.series) if result.series else [],
         "run": result.meta,
     })
@@ -233,15 +263,31 @@ def save_sweep(path: str | os.PathLike, result: SweepResult) -> Path:
     return path
 
 
+class ResultsFileError(InvalidParameterError):
+    """A results file that is missing, damaged, or not what it claims to be (the message names it)."""
+
+
 def load_sweep(path: str | os.PathLike) -> SweepResult:
-    """Read a sweep written by :func:`save_sweep` (a ``results.npz`` file or the sweep's folder)."""
+    """Read a sweep written by :func:`save_sweep` (a ``results.npz`` file or the sweep's folder).
+    Raises :class:`ResultsFileError` naming the file if it is missing, damaged or not a sweep."""
     path = Path(path)
     if path.is_dir():
         path = path / "results.npz"
+    try:
+        return _load_sweep(path)
+    except ResultsFileError:
+        raise
+    except FileNotFoundError:
+        raise ResultsFileError(f"{path}: no such file") from None
+    except Exception as e:  # noqa: BLE001 - a damaged file can fail in any of numpy's, zipfile's or json's ways
+        raise ResultsFileError(f"{path}: not a readable jaxarray sweep ({type(e).__name__}: {e})") from None
+
+
+def _load_sweep(path: Path) -> SweepResult:
     with np.load(path, allow_pickle=False) as data:
         meta = json.loads(str(data["meta"]))
-        if meta.get("kind") != "jaxarray sweep":
-            raise ValueError(f"{path} is not a jaxarray sweep results file")
+        if not isinstance(meta, dict) or meta.get("kind") != "jaxarray sweep":
+            raise ResultsFileError(f"{path} is not a jaxarray sweep results file")
         arrays = {name: data[name] for name in data.files if name != "meta"}
     varied = {k[6:]: v for k, v in arrays.items() if k.startswith("param_")}
     params_dict = dict(meta["params"])
@@ -369,7 +415,7 @@ def save_optimization(path: str | os.PathLike, opt: Any, reference: dict[str, An
     being another system's ``optimization.json``); ``pareto_front.csv``; ``verification.csv`` (every
     round); ``feasible_samples.csv`` (layer-1 ASA samples of the final round); ``tables.md``.
     """
-    from .optimize.hierarchical import distance_between
+    from .design import distance_between
 
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
@@ -435,7 +481,7 @@ def _fmt(v: Any, digits: int = 4) -> str:
 def optimization_markdown(summary: dict[str, Any], reference: dict[str, Any] | None = None) -> str:
     """Markdown tables of an :func:`optimization_summary`: the optimum (Tables 2/3), the T_s-weight
     redesign (Table 4; distance to ``reference``'s optimum when given), the verification rounds."""
-    from .optimize.hierarchical import distance_between
+    from .design import distance_between
 
     system, objectives = summary["system"], summary["objectives"]
     final = summary["rounds"][-1]

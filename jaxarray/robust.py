@@ -44,6 +44,7 @@ import jax.scipy.stats
 import numpy as np
 
 from .config import Config
+from .design import LATCH_RANGE, PRELOAD_RANGE_PI, STIFFNESS_RANGE, design_grid, design_to_x, x_to_design
 from .params import Design, Params
 from .results import INDEX_NAMES
 from .surrogate import RBFSurrogate, fit_rbf
@@ -136,7 +137,7 @@ def evaluate(params: Params, designs: Design, samples: Mapping[str, np.ndarray],
     status = np.asarray(status, int)
     values = {k: np.asarray(v, float)[: m * n].reshape(m, n) for k, v in out.items()}
     nominal = {k: np.asarray(v, float)[m * n:] for k, v in out.items()} if include_nominal else None
-    x = np.stack([designs.stiffness, designs.residual_preload / math.pi], axis=1)
+    x = design_to_x(designs.stiffness, designs.residual_preload)
     return Evaluation(x, samples, values, status[: m * n].reshape(m, n), nominal,
                       status[m * n:] if include_nominal else None, wall)
 
@@ -176,7 +177,7 @@ class RobustStats:
         return out
 
 
-def statistics(values: Mapping[str, np.ndarray], latch_range: tuple[float, float] = (1.5, 3.5),
+def statistics(values: Mapping[str, np.ndarray], latch_range: tuple[float, float] = LATCH_RANGE,
                q: float = 0.95) -> RobustStats:
     """Statistics (module doc, step 2) of per-sample indices ``values`` index -> (m, n)."""
     if not 0 < q < 1:
@@ -219,7 +220,7 @@ class _quiet:
 
 
 def convergence(values: Mapping[str, np.ndarray], sizes: Sequence[int] = (8, 16, 32, 64),
-                latch_range: tuple[float, float] = (1.5, 3.5), q: float = 0.95) -> list[dict[str, Any]]:
+                latch_range: tuple[float, float] = LATCH_RANGE, q: float = 0.95) -> list[dict[str, Any]]:
     """Statistics of design 0 over the first ``s`` samples for each ``s`` in ``sizes`` (at most n): one
     row per size with ``<index>_mean``, ``_std``, ``_q..``, ``p_latch`` and, from the second size on,
     ``change_<stat>``: the change from the previous size relative to the previous value. Nested prefixes
@@ -271,7 +272,7 @@ def sensitivity(evaluation: Evaluation, design: int = 0, bins: int | None = None
 
 def robust_indices(params: Params, design: Design, uncertainty: UncertaintySpec, n_samples: int | None = None,
                    config: Config | None = None, *, quantile: float = 0.95,
-                   latch_range: tuple[float, float] = (1.5, 3.5), seed: int | None = None,
+                   latch_range: tuple[float, float] = LATCH_RANGE, seed: int | None = None,
                    method: str | None = None, simulator: BatchSimulator | None = None) -> RobustIndices:
     """Each index's mean, std and ``quantile`` and P(T_l in ``latch_range`` [s]) across ``n_samples``
     QMC samples of ``uncertainty`` (default its own n_samples, seed and method), for one or several
@@ -305,14 +306,14 @@ class RobustSettings:
     """
 
     grid_shape: tuple[int, int] = (5, 5)
-    stiffness_range: tuple[float, float] = (0.1, 0.5)
-    preload_range_pi: tuple[float, float] = (0.5, 2.5)
+    stiffness_range: tuple[float, float] = STIFFNESS_RANGE
+    preload_range_pi: tuple[float, float] = PRELOAD_RANGE_PI
     objectives: tuple[str, ...] = OBJECTIVES
     weights: tuple[float, ...] = (1.0, 1.0, 1.0)
     measure: str = "mean_std"
     kappa: float = 1.0
     q: float = 0.95
-    latch_range: tuple[float, float] = (1.5, 3.5)
+    latch_range: tuple[float, float] = LATCH_RANGE
     p_min: float = 0.9
     chance: str = "normal"
     chance_floor: float = 1.0e-3
@@ -455,11 +456,6 @@ def _optimum(kind: str, objectives: tuple, constraint: Callable, extra: tuple, p
     return Optimum(kind, x, feasible, pred, fx, ff)
 
 
-def _design(x: np.ndarray) -> Design:
-    x = np.atleast_2d(np.asarray(x, float))
-    return Design(stiffness=x[:, 0].copy(), residual_preload=x[:, 1] * math.pi)
-
-
 def robust_optimize(params: Params, config: Config, uncertainty: UncertaintySpec,
                     settings: RobustSettings | None = None, *, simulator: BatchSimulator | None = None,
                     fresh_simulator: BatchSimulator | None = None,
@@ -473,8 +469,6 @@ def robust_optimize(params: Params, config: Config, uncertainty: UncertaintySpec
     say = log or (lambda s: None)
     s = settings
     timings: dict[str, float] = {}
-    from .sweeps import design_grid
-
     designs = design_grid(s.stiffness_range, tuple(v * math.pi for v in s.preload_range_pi), s.grid_shape)
     samples = sample(uncertainty, params=params)
     say(f"grid: {len(designs.stiffness)} designs x {uncertainty.n_samples} samples "
@@ -511,7 +505,7 @@ def robust_optimize(params: Params, config: Config, uncertainty: UncertaintySpec
         f"K = {nominal.x[0]:.4g}, theta_r = {nominal.x[1]:.4g} pi")
 
     fresh_samples = sample(uncertainty, s.n_fresh, uncertainty.seed + 1, params=params)
-    fresh = evaluate(params, _design(np.stack([robust.x, nominal.x])), fresh_samples, config,
+    fresh = evaluate(params, x_to_design(np.stack([robust.x, nominal.x])), fresh_samples, config,
                      simulator=fresh_simulator)
     timings["fresh_simulation_s"] = fresh.wall_time_s
     fresh_stats = statistics(fresh.values, s.latch_range, s.q)

@@ -33,16 +33,13 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .config import Config
-from .indices import smooth_indices
+from .indices import INDEX_NAMES, INDEX_UNITS, smooth_indices
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params
 from .simulate import _simulate
 
 __all__ = ["INDEX_NAMES", "INDEX_UNITS", "DESIGN_NAMES", "Sensitivity", "SensitivityMap", "allowed_parameters",
            "sensitivity", "gradient_dict", "sensitivity_report", "sensitivity_map", "compare_with_surrogate"]
 
-INDEX_NAMES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
-INDEX_UNITS = {"latch_time": "s", "stabilization_time": "s", "max_contact_force": "N", "impulse_sum": "N s",
-               "max_lock_torque": "N m"}
 DESIGN_NAMES = ("stiffness", "residual_preload")
 Mode = Literal["auto", "forward", "reverse"]
 

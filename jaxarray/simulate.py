@@ -27,7 +27,7 @@ from jaxtyping import Array, Bool, Float
 from .config import Config
 from .integrators import AlphaState, GeneralizedAlpha
 from .integrators.generalized_alpha import StepProblem
-from .params import Design, InvalidParameterError, Params, validate_design, validate_params
+from .params import Design, InvalidParameterError, Params, validate_design, validate_params, validate_single
 from .system import ArraySystem, MechanismState
 
 __all__ = ["Result", "simulate"]
@@ -124,6 +124,7 @@ def simulate(params: Params, design: Design, config: Config | None = None, *, ch
     if _is_concrete((params, design)):
         validate_params(params, n_hinges=config.n_panels)
         validate_design(design)
+        validate_single(params, design)
     if softmax_temperature is not None and _is_concrete(softmax_temperature):
         t = float(softmax_temperature)
         if not (t > 0 and t == t and t != float("inf")):

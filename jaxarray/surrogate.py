@@ -26,7 +26,6 @@ training designs; far from the data it falls back to the linear tail.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -35,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .design import design_to_x
 from .results import INDEX_NAMES, SweepResult
 
 __all__ = ["RBFSurrogate", "fit_rbf", "fit_indices", "relative_errors", "loo_residuals", "design_inputs",
@@ -191,8 +191,7 @@ def fit_rbf(x: Float[ArrayLike, "n d"], y: Float[ArrayLike, " n"], *, lower: Arr
 
 def design_inputs(result: SweepResult) -> np.ndarray:
     """The surrogate inputs of a sweep, (N, 2): stiffness [N m/rad] and residual_preload / pi [-]."""
-    return np.stack([np.asarray(result.designs["stiffness"], float),
-                     np.asarray(result.designs["residual_preload"], float) / math.pi], axis=1)
+    return design_to_x(result.designs["stiffness"], result.designs["residual_preload"])
 
 
 def fit_indices(result: SweepResult, names: Sequence[str] = INDEX_NAMES, **kwargs) -> dict[str, RBFSurrogate]:

@@ -30,6 +30,7 @@ import math
 import os
 import threading
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -40,8 +41,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import ArrayLike
 
 from .config import Config
+from .design import design_grid
 from .indices import FAILED, compute_indices
-from .params import Design, InvalidParameterError, Params, validate_design, validate_params
+from .params import FIELD_NDIM, Design, InvalidParameterError, Params, validate_design, validate_params
 from .results import (
     INDEX_NAMES,
     PER_DESIGN_NAMES,
@@ -56,26 +58,11 @@ from .simulate import _simulate
 
 __all__ = ["sweep", "design_grid", "expand", "batched_fields", "describe_progress", "SweepMismatchError"]
 
-_SCALAR_NDIM = {f.name: np.ndim(f.default) for f in dataclasses.fields(Params)}
+_SCALAR_NDIM = FIELD_NDIM
 
 
 class SweepMismatchError(ValueError):
     """The output folder holds a different sweep (other designs, parameters or configuration)."""
-
-
-def design_grid(stiffness: tuple[float, float] = (0.1, 0.5),
-                residual_preload: tuple[float, float] = (0.5 * math.pi, 2.5 * math.pi),
-                shape: tuple[int, int] = (5, 5)) -> Design:
-    """A uniform ``shape = (n_K, n_theta)`` grid over ``stiffness`` [N m/rad] x ``residual_preload``
-    [rad] (seed §3.4: 5 x 5 over [0.1, 0.5] x [0.5, 2.5] pi), flattened K-major: design
-    ``i * n_theta + j`` has the i-th stiffness and the j-th preload."""
-    nk, nt = (int(s) for s in shape)
-    if nk < 1 or nt < 1:
-        raise InvalidParameterError(f"grid shape = {shape!r} must have both sizes >= 1")
-    k = np.linspace(*stiffness, nk) if nk > 1 else np.array([stiffness[0]], float)
-    t = np.linspace(*residual_preload, nt) if nt > 1 else np.array([residual_preload[0]], float)
-    kk, tt = np.meshgrid(k, t, indexing="ij")
-    return Design(stiffness=kk.ravel(), residual_preload=tt.ravel())
 
 
 def expand(designs: Design, params: Params, name: str, values: ArrayLike) -> tuple[Design, Params]:
@@ -166,6 +153,37 @@ def _chunk_path(out: Path, k: int) -> Path:
     return out / "chunks" / f"chunk_{k:05d}.npz"
 
 
+class DamagedChunkWarning(UserWarning):
+    """A stored chunk was unreadable or belongs to another sweep; it is simulated again."""
+
+
+def _read_chunk(out: Path, k: int, fp: str, lo: int, hi: int, series: bool) -> dict[str, np.ndarray] | None:
+    """Chunk ``k`` of the sweep ``fp`` if it is stored, readable, and holds exactly designs ``lo..hi-1``
+    of this sweep with every expected result; None (and a :class:`DamagedChunkWarning` when a file is
+    there) otherwise."""
+    path = _chunk_path(out, k)
+    if not path.exists():
+        return None
+    names = INDEX_NAMES + PER_DESIGN_NAMES + (tuple(n for n in SERIES_NAMES if n != "t") if series else ())
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            files = set(data.files)
+            if "chunk_fingerprint" not in files or str(data["chunk_fingerprint"]) != fp:
+                raise ValueError("it belongs to another sweep")
+            if not np.array_equal(data["design_index"], np.arange(lo, hi)):
+                raise ValueError(f"it does not hold designs {lo}-{hi - 1}")
+            if missing := [n for n in names if n not in files]:
+                raise ValueError(f"it lacks {missing}")
+            chunk = {n: data[n] for n in names}
+        if any(v.shape[:1] != (hi - lo,) for v in chunk.values()):
+            raise ValueError(f"its arrays do not hold {hi - lo} designs")
+    except Exception as e:  # noqa: BLE001 - any unreadable file (BadZipFile, EOFError, ValueError, OSError, ...)
+        warnings.warn(f"{path}: not used ({type(e).__name__}: {e}); simulating its designs again",
+                      DamagedChunkWarning, stacklevel=3)
+        return None
+    return chunk
+
+
 def _global(x: np.ndarray, sharding: NamedSharding | None):
     if sharding is None:
         return x
@@ -217,7 +235,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
         chunk_size = min(25 * nd, -(-n // nd) * nd)
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise InvalidParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
-    chunk_size = -(-chunk_size // nd) * nd
+    chunk_size = min(-(-chunk_size // nd) * nd, -(-n // nd) * nd)  # never more designs than the sweep has
 
     design_arrays = {"stiffness": np.asarray(designs.stiffness, float),
                      "residual_preload": np.asarray(designs.residual_preload, float)}
@@ -235,9 +253,9 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
     store: dict[int, dict[str, np.ndarray]] = {}
     if out_dir is not None:
         for k in range(n_chunks):
-            if _chunk_path(out_dir, k).exists():
-                with np.load(_chunk_path(out_dir, k)) as data:
-                    store[k] = {name: data[name] for name in data.files}
+            chunk = _read_chunk(out_dir, k, fp, k * chunk_size, min((k + 1) * chunk_size, n), series)
+            if chunk is not None:
+                store[k] = chunk
 
     from tqdm.auto import tqdm
 
@@ -262,7 +280,8 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
             res = {name: v[: hi - lo] for name, v in res.items()}
             store[k] = res
             if out_dir is not None and jax.process_index() == 0:
-                _atomic_savez(_chunk_path(out_dir, k), **res)
+                _atomic_savez(_chunk_path(out_dir, k), **res, chunk_fingerprint=np.asarray(fp),
+                              design_index=np.arange(lo, hi))
             failed += int(np.sum((res["status"] & FAILED) != 0))
             bar.set_postfix(failed=failed)
             bar.update(1)
@@ -295,7 +314,12 @@ def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, c
     """Create the folder's manifest, or check it against this sweep when resuming; returns the chunk size."""
     manifest = out / "sweep.json"
     if manifest.exists():
-        old = json.loads(manifest.read_text())
+        try:
+            old = json.loads(manifest.read_text())
+            if not isinstance(old, dict) or not isinstance(old.get("chunk_size"), int):
+                raise ValueError("not a sweep manifest")
+        except (OSError, UnicodeDecodeError, ValueError) as e:
+            raise SweepMismatchError(f"{manifest} is unreadable ({e}); delete the folder or choose another") from None
         if not resume and not (jax.process_index() != 0 and old.get("fingerprint") == fp):
             # (another process of a multi-host sweep may find the manifest process 0 has just written; no
             # chunk can be stored before every process has joined the first chunk's computation)
@@ -306,6 +330,10 @@ def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, c
                 f"{out} holds a different sweep (designs, parameters, config or series setting differ); "
                 "use the same options to resume, or another folder")
         return int(old["chunk_size"])
+    chunks = out / "chunks"
+    if not resume and chunks.is_dir() and any(chunks.iterdir()):
+        raise SweepMismatchError(f"{out} holds chunks of a sweep but no sweep.json; empty the folder, or resume "
+                                 "(resume=True, --resume) to keep the chunks that belong to this sweep")
     if jax.process_index() != 0:
         return chunk_size
     from . import __version__

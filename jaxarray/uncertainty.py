@@ -70,7 +70,8 @@ import numpy as np
 
 from .params import InvalidParameterError, Params
 
-__all__ = ["Uniform", "Normal", "Relative", "Distribution", "UncertaintySpec", "SpecError", "PHYSICAL_RANGE",
+__all__ = ["Uniform", "Normal", "Relative", "Distribution", "UncertaintySpec", "SpecError", "MAX_SAMPLES",
+           "PHYSICAL_RANGE",
            "OUTSIDE_TOLERANCE", "UNCERTAIN_NAMES", "sample", "unit_samples", "apply_samples", "load_spec",
            "parse_spec", "nominal_value", "first_order_indices", "saltelli_indices", "ishigami",
            "ISHIGAMI_FIRST_ORDER", "ISHIGAMI_TOTAL"]
@@ -78,6 +79,10 @@ __all__ = ["Uniform", "Normal", "Relative", "Distribution", "UncertaintySpec", "
 #: Probability outside the physical range up to which a normal is truncated silently.
 OUTSIDE_TOLERANCE = 1.0e-6
 _U_EPS = 1.0e-12  # unit samples are kept in [eps, 1 - eps] so no inverse CDF returns a bound or inf
+
+
+#: Most uncertainty samples a spec may ask for.
+MAX_SAMPLES = 65536
 
 
 class SpecError(InvalidParameterError):
@@ -329,6 +334,9 @@ class UncertaintySpec:
             raise SpecError("clearance and bearing_radius cannot both be uncertain (clearance sets bearing_radius)")
         if isinstance(self.n_samples, bool) or not isinstance(self.n_samples, int) or self.n_samples < 1:
             raise SpecError(f"sampling.n_samples = {self.n_samples!r} must be an integer >= 1")
+        if self.n_samples > MAX_SAMPLES:
+            raise SpecError(f"sampling.n_samples = {self.n_samples!r} is more than {MAX_SAMPLES} (each sample is "
+                            "a full simulation per design)")
         if self.method not in ("sobol", "lhs"):
             raise SpecError(f"sampling.method = {self.method!r} must be 'sobol' or 'lhs'")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:

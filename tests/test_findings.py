@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import jaxarray as ja
+from jaxarray.design import design_grid
 from jaxarray.findings import check
 from jaxarray.results import INDEX_NAMES, SweepResult
-from jaxarray.sweeps import design_grid
 
 GRID = (5, 5)
 D = design_grid((0.1, 0.5), (0.5 * math.pi, 2.5 * math.pi), GRID)

@@ -32,8 +32,9 @@ import pytest
 
 import jaxarray as ja
 from jaxarray.cli import main
+from jaxarray.design import design_grid
 from jaxarray.results import INDEX_NAMES, load_sweep
-from jaxarray.sweeps import SweepMismatchError, batched_fields, design_grid, expand, sweep
+from jaxarray.sweeps import SweepMismatchError, batched_fields, expand, sweep
 
 ROOT = Path(__file__).parent.parent
 PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2)
@@ -54,7 +55,8 @@ _WORKER = textwrap.dedent("""
     jax.config.update("jax_compilation_cache_dir", sys.argv[2])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     import jaxarray as ja
-    from jaxarray.sweeps import design_grid, sweep
+    from jaxarray.design import design_grid
+    from jaxarray.sweeps import sweep
     assert len(jax.devices()) == 2
     params = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2)
     designs = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))

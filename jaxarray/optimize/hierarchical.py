@@ -45,7 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..params import Design
+from ..design import LATCH_RANGE, distance_between, x_to_design
 from ..results import INDEX_NAMES, SweepResult
 from ..surrogate import RBFSurrogate, design_inputs, fit_rbf
 from .asa import asa_minimize
@@ -80,7 +80,7 @@ class HierarchicalSettings:
         refinement at most. outlier_z, outlier_rel: gross-error rejection thresholds. seed: PRNG seed.
     """
 
-    latch_range: tuple[float, float] = (1.5, 3.5)
+    latch_range: tuple[float, float] = LATCH_RANGE
     objectives: tuple[str, ...] = OBJECTIVES
     weights: tuple[float, ...] = (1.0, 1.0, 1.0)
     ts_weight_factors: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)
@@ -474,7 +474,7 @@ def sweep_simulator(result: SweepResult, out: str | Path | None, progress: bool 
     from ..sweeps import sweep
 
     def simulate(x: np.ndarray, number: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        design = Design(stiffness=np.asarray(x[:, 0], float), residual_preload=np.asarray(x[:, 1] * math.pi, float))
+        design = x_to_design(x)
         where = None if out is None else Path(out) / f"round_{number}"
         r = sweep(result.params, design, result.config, out=where, resume=True, series=False,
                   chunk_size=len(x), progress=progress)
@@ -560,8 +560,3 @@ def _verify(surrogates, front, region, choices, data, settings, simulate, number
     rel, scaled = verification_errors(predicted, simulated, span)
     checked = tuple(dict.fromkeys(("latch_time",) + tuple(settings.objectives)))
     return Verification(x, roles, predicted, simulated, rel, scaled, status, checked)
-
-
-def distance_between(a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
-    """Distance of designs ``a`` and ``b`` (K, theta_r/pi) in the box normalized to [0, 1]^2."""
-    return float(np.linalg.norm((np.asarray(a) - np.asarray(b)) / (np.asarray(upper) - np.asarray(lower))))
