@@ -28,7 +28,7 @@ import numpy as np
 import jaxarray as ja
 from jaxarray.indices import smooth_indices
 from jaxarray.sensitivity import INDEX_NAMES, _jacobian_fn, _settings, sensitivity
-from jaxarray.simulate import _simulate
+from jaxarray.simulate import simulate_unchecked
 
 WRT = ("stiffness", "residual_preload")
 FD_STEPS = (1e-6, 1e-4)
@@ -46,7 +46,7 @@ def fd_function(config: ja.Config):
     @jax.jit
     def f(params, xs):
         def one(x):
-            r = _simulate(params, ja.Design(x[0], x[1]), config, softmax_temperature=1e-3)
+            r = simulate_unchecked(params, ja.Design(x[0], x[1]), config, softmax_temperature=1e-3)
             idx = smooth_indices(r, params)
             return jnp.stack([getattr(idx, n) for n in INDEX_NAMES]), r.latch_time, r.failed
         return jax.vmap(one)(xs)
@@ -109,7 +109,7 @@ _CHILD = """
 import json, resource, sys, time, jax, jax.numpy as jnp
 import jaxarray as ja
 from jaxarray.sensitivity import _jacobian_fn, _settings
-from jaxarray.simulate import _simulate
+from jaxarray.simulate import simulate_unchecked
 what, system, t_end = sys.argv[1], sys.argv[2], float(sys.argv[3])
 widths = json.loads(sys.argv[4])
 config = ja.Config(system=system, joints="clearance", t_end=t_end, newton_max_iterations=3)
@@ -117,7 +117,7 @@ params, design = ja.Params(**widths), ja.Design(0.4, 2 * 3.141592653589793)
 x = jnp.array([0.4, 2 * 3.141592653589793])
 settings = _settings(1e-3, 1e-4, 1e-3)
 if what == "simulate":
-    f = jax.jit(lambda p, d: _simulate(p, d, config).impulse)
+    f = jax.jit(lambda p, d: simulate_unchecked(p, d, config).impulse)
     args = (params, design)
 else:
     mode, ckpt = {"forward": ("forward", False), "reverse_ckpt": ("reverse", True)}[what]

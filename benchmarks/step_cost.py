@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 import jaxarray as ja
 from jaxarray.integrators import GeneralizedAlpha
-from jaxarray.simulate import _problem, _simulate
+from jaxarray.simulate import simulate_unchecked, step_problem
 from jaxarray.system import ArraySystem
 
 CASES = ["flexible-clearance", "flexible-ideal", "rigid-clearance", "rigid-ideal"]
@@ -35,7 +35,7 @@ def _step_flops(config: ja.Config) -> float:
     integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations,
                              max_iterations=config.newton_max_iterations, tol=config.newton_tol)
     mech = system.initial_mechanism_state(params)
-    prob = _problem(system, params, design, mech)
+    prob = step_problem(system, params, design, mech)
     q0 = system.initial_coords(params)
     state = integ.init(prob, q0, 0 * q0)
     matrix = integ.iteration_matrix(prob, state)
@@ -49,7 +49,7 @@ def bench(case: str, t_end: float, batch: int, full_t_end: float) -> dict:
     system, joints = case.split("-")
     config = ja.Config(system=system, joints=joints, t_end=t_end)
     params = ja.Params()
-    single = jax.jit(lambda k, th: _simulate(params, ja.Design(k, th), config))
+    single = jax.jit(lambda k, th: simulate_unchecked(params, ja.Design(k, th), config))
     t0 = time.perf_counter()
     compiled = single.lower(0.2, math.pi).compile()
     compile_s = time.perf_counter() - t0
@@ -61,7 +61,7 @@ def bench(case: str, t_end: float, batch: int, full_t_end: float) -> dict:
 
     ks = jnp.linspace(0.1, 0.5, batch)
     ths = jnp.linspace(0.5, 2.5, batch) * math.pi
-    batched = jax.jit(jax.vmap(lambda k, th: _simulate(params, ja.Design(k, th), config)))
+    batched = jax.jit(jax.vmap(lambda k, th: simulate_unchecked(params, ja.Design(k, th), config)))
     t0 = time.perf_counter()
     bcompiled = batched.lower(ks, ths).compile()
     bcompile_s = time.perf_counter() - t0

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 
 import jaxarray as ja
-from jaxarray.simulate import _simulate
+from jaxarray.simulate import simulate_unchecked
 
 DESIGNS = [(0.2, math.pi), (0.1, 0.5 * math.pi), (0.5, 2.5 * math.pi)]
 
@@ -36,7 +36,8 @@ def main() -> None:
     rows = []
     for dt in args.dts:
         cfg = ja.Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=dt)
-        run = jax.jit(jax.vmap(lambda a, b, c=cfg: ja.compute_indices(_simulate(params, ja.Design(a, b), c), params)))
+        run = jax.jit(jax.vmap(lambda a, b, c=cfg: ja.compute_indices(
+            simulate_unchecked(params, ja.Design(a, b), c), params)))
         t0 = time.perf_counter()
         ind = jax.block_until_ready(run(k, th))
         wall = time.perf_counter() - t0

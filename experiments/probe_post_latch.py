@@ -28,7 +28,7 @@ from scipy.stats import spearmanr
 import jaxarray as ja
 from jaxarray.indices import compute_indices
 from jaxarray.params_file import load_params
-from jaxarray.simulate import _simulate
+from jaxarray.simulate import simulate_unchecked
 
 WINDOWS = (0.5, 1.0, 2.0, 3.5)
 SETTLE = (("chord", "lock"), ("hinge", "lock"), ("absolute", "lock"), ("chord", "final"), ("chord", "window"))
@@ -51,7 +51,7 @@ def _kernel(config: ja.Config, fields: tuple[str, ...]):
     axes = ja.Params(**{f.name: (0 if f.name in fields else None) for f in dataclasses.fields(ja.Params)})
 
     def one(p: ja.Params, k, tr):
-        r = _simulate(p, ja.Design(k, tr), config)
+        r = simulate_unchecked(p, ja.Design(k, tr), config)
         out = {}
         for angle, measure in SETTLE:
             ind = compute_indices(r, p, config.replace(settle_angle=angle, settle_measure=measure))

@@ -5,7 +5,7 @@
 
 For each system: a grid of designs x the spec's QMC samples (plus nominal runs) in one resumable sweep,
 robust and nominal optima (RBF surrogates + NSGA-II + weighted choice), both re-simulated with fresh
-samples, statistics convergence and first-order Sobol indices (jaxarray.robust). Output per system in
+samples, statistics convergence and first-order Sobol indices (jaxarray.uncertainty). Output per system in
 OUT/<system>/ (comparison.md/.csv, convergence.*, sensitivity.*, summary.json, figures/); the sweeps
 are kept in OUT/<system>/sweeps/ so an interrupted run resumes.
 
@@ -22,8 +22,7 @@ import time
 from pathlib import Path
 
 from jaxarray import Config, Params
-from jaxarray.robust import RobustSettings, run_robust
-from jaxarray.uncertainty import load_spec
+from jaxarray.uncertainty import RobustSettings, load_spec, run_robust
 
 DEFAULTS = {
     "rigid": {"grid": (4, 4), "n_samples": 16, "n_fresh": 32, "t_end": 6.0},

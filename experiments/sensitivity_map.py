@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import jaxarray as ja
-from jaxarray.plots_sensitivity import plot_sensitivity_map
+from jaxarray.plots import plot_sensitivity_map
 from jaxarray.sensitivity import INDEX_NAMES, compare_with_surrogate, sensitivity_map
 
 

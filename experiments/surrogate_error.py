@@ -25,8 +25,9 @@ import numpy as np
 from scipy.stats import qmc
 
 import jaxarray as ja
+from jaxarray.indices import INDEX_NAMES
 from jaxarray.plots import plot_surrogate_errors
-from jaxarray.results import INDEX_NAMES, jsonable
+from jaxarray.results import jsonable
 from jaxarray.surrogate import design_inputs, fit_rbf, relative_errors
 
 SYSTEMS = ("flexible", "rigid")

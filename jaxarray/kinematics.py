@@ -12,7 +12,7 @@ the leading (sample) axis of ``Result.q``. All positions are in the global (iner
 - ANCF panel (gradient-deficient planar beam): within element e of length l = L / n_elements, the
   centreline is ``r(xi) = S(xi) e_e`` with the cubic Hermite shape functions
   ``S = [1 - 3 xi^2 + 2 xi^3, l (xi - 2 xi^2 + xi^3), 3 xi^2 - 2 xi^3, l (xi^3 - xi^2)]`` acting on the
-  element's nodal (position, slope) pairs, ``xi = x / l`` in [0, 1] (:func:`jaxarray.bodies.ancf._shape`).
+  element's nodal (position, slope) pairs, ``xi = x / l`` in [0, 1] (:func:`jaxarray.bodies.ancf.shape_functions`).
 - Journal eccentricity of clearance joint k: ``e_k = r_J,k - r_B,k`` [m], the journal centre (panel k's
   root) minus the bearing centre (the hub's bearing corner for k = 0, panel k-1's tip otherwise): the
   first two interface coordinates of the joint in :meth:`jaxarray.ArraySystem.interface`.
@@ -27,7 +27,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .bodies import ANCFPanel, NCFHub
-from .bodies.ancf import _shape
+from .bodies.ancf import shape_functions
 from .config import Config
 from .params import Params
 from .system import ArraySystem
@@ -53,7 +53,7 @@ def _ancf_centreline(panel: ANCFPanel, qk: Float[Array, " n"], params: Params, p
     """Centreline points of one ANCF panel, ``points_per_element`` per element plus the tip [m]."""
     l = jnp.asarray(params.panel_length) / panel.n_elements
     xi = jnp.asarray(np.arange(points_per_element) / points_per_element)
-    s, _, _ = _shape(xi, l)                                   # (p, 4)
+    s, _, _ = shape_functions(xi, l)                                   # (p, 4)
     nodes = qk.reshape(-1, 4)                                 # (n_e + 1, [r, r_x])
     elements = jnp.concatenate([nodes[:-1], nodes[1:]], axis=1).reshape(panel.n_elements, 4, 2)
     pts = jnp.einsum("pi,eid->epd", s, elements).reshape(-1, 2)
@@ -70,7 +70,7 @@ def panel_centrelines(system: ArraySystem | Config, q: Float[Array, " c"], param
     system = as_system(system)
     out = []
     for k, panel in enumerate(system.panels):
-        qk = system._panel_q(q, k)
+        qk = system.panel_coords(q, k)
         if isinstance(panel, ANCFPanel):
             out.append(_ancf_centreline(panel, qk, params, points_per_element))
         else:
@@ -88,7 +88,7 @@ def body_outlines(system: ArraySystem | Config, q: Float[Array, " c"], params: P
     ``journals`` (n_panels, 2): each hinge's journal centre (the child panel's root).
     """
     system = as_system(system)
-    frames = system._hinge_frames(q, params)
+    frames = system.hinge_frames(q, params)
     return {
         "hub": hub_outline(q, params),
         "panels": panel_centrelines(system, q, params, points_per_element),

@@ -1,6 +1,6 @@
-"""Saving and loading runs and sweeps (``.npz`` arrays plus a JSON ``meta`` entry), and CSV export.
-
-With the sweep module, this is the only part of the package that touches the disk.
+"""Run and sweep files (``.npz`` arrays plus a JSON ``meta`` entry), CSV export, and the package's one
+set of writers: every file jaxarray writes goes through :func:`atomic_open` (a temporary file, fsync,
+rename), via :func:`write_json`, :func:`write_table`, :func:`write_text` or :func:`save_figure`.
 
 One run (:func:`save_run`, :func:`load_run`):
 
@@ -39,15 +39,15 @@ from typing import Any
 
 import numpy as np
 
+from ._version import __version__
 from .config import Config
 from .indices import FAILED, INDEX_NAMES, INDEX_UNITS, STATUS_MESSAGES, Indices, describe_status
 from .params import Design, InvalidParameterError, Params
 from .simulate import Result
 
 __all__ = ["ResultsFileError", "save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep",
-           "load_sweep", "write_csv", "atomic_open", "write_text", "save_figure", "INDEX_NAMES", "INDEX_UNITS",
-           "SERIES_NAMES", "PER_DESIGN_NAMES", "save_optimization",
-           "optimization_summary", "optimization_markdown", "write_table"]
+           "load_sweep", "write_csv", "write_table", "write_json", "write_text", "save_figure", "atomic_open",
+           "SERIES_NAMES", "PER_DESIGN_NAMES"]
 
 #: Per-design run information a sweep stores besides the indices.
 PER_DESIGN_NAMES = ("status", "failure_time", "hinge_latch_time", "newton_iterations", "newton_correction")
@@ -126,8 +126,6 @@ def _design_dict(design: Design) -> dict[str, float]:
 
 def run_meta(params: Params, design: Design, config: Config, indices: Indices | dict | None) -> dict:
     """The metadata of a run as a JSON-ready dict (version, params, design, config, indices)."""
-    from . import __version__
-
     if isinstance(indices, Indices):
         indices = indices.as_dict()
     return jsonable({
@@ -229,8 +227,6 @@ class SweepResult:
 
 
 def _sweep_meta(result: SweepResult) -> dict:
-    from . import __version__
-
     return jsonable({
         "kind": "jaxarray sweep",
         "version": __version__,
@@ -325,14 +321,6 @@ def write_csv(path: str | os.PathLike, result: SweepResult) -> Path:
     return path
 
 
-# ---------------------------------------------------------------------------------------------------------
-# Hierarchical optimization (jaxarray.optimize.hierarchical.Optimization)
-# ---------------------------------------------------------------------------------------------------------
-
-_X_NAMES = ("stiffness", "residual_preload_pi")
-_X_UNITS = {"stiffness": "N m/rad", "residual_preload_pi": "pi rad"}
-
-
 def write_table(path: str | os.PathLike, header: list[str], rows: list[list[Any]]) -> Path:
     """A CSV table written atomically; None, NaN and inf become empty cells."""
     path = Path(path)
@@ -344,191 +332,8 @@ def write_table(path: str | os.PathLike, header: list[str], rows: list[list[Any]
     return path
 
 
-def _head(name: str) -> str:
-    unit = INDEX_UNITS.get(name) or _X_UNITS.get(name)
-    return f"{name} [{unit}]" if unit else name
-
-
-def optimization_summary(opt: Any) -> dict[str, Any]:
-    """JSON-ready record of an :class:`~jaxarray.optimize.hierarchical.Optimization` (every round)."""
-    from . import __version__
-
-    rounds = []
-    for rd in opt.rounds:
-        v = rd.verification
-        rounds.append({
-            "round": rd.number,
-            "training_designs": len(rd.data),
-            "rejected": {str(i): reasons for i, reasons in rd.rejected.items()},
-            "rejected_designs": [rd.data.x[i].tolist() for i in rd.rejected],
-            "surrogates": {k: {"width": float(s.width), "regularization": float(s.regularization),
-                               "loo_max_relative": float(np.nanmax(np.abs(np.asarray(s.loo_errors))
-                                                                   / np.maximum(np.abs(_fit_targets(rd, k)), 1e-300)))}
-                           for k, s in rd.surrogates.items()},
-            "feasible_region": {"latch_range": list(rd.region.latch_range), "lower": rd.region.lower,
-                                "upper": rd.region.upper, "grid_fraction": rd.region.grid_fraction,
-                                "asa_coverage": rd.region.coverage, "asa_samples": int(len(rd.region.feasible)),
-                                "asa_feasible": int(rd.region.feasible.sum())},
-            "pareto_front": {"x": rd.front.x, "f": rd.front.f, "latch_time": rd.front.latch_time},
-            "choices": [{"ts_factor": c.ts_factor, "weights": list(c.weights), "x": c.x, "predicted": c.predicted,
-                         "simulated": _simulated_at(rd, c.x)}
-                        for c in rd.choices],
-            "verification": None if v is None else {
-                "x": v.x, "role": v.role, "predicted": v.predicted, "simulated": v.simulated,
-                "relative": v.relative, "scaled": v.scaled, "status": v.status, "checked": list(v.checked),
-                "max_error": v.max_error},
-        })
-    return jsonable({
-        "kind": "jaxarray optimization", "version": __version__, "system": opt.system, "joints": opt.joints,
-        "design_variables": {n: _X_UNITS[n] for n in _X_NAMES}, "lower": opt.lower, "upper": opt.upper,
-        "settings": opt.settings.as_dict(), "objectives": list(opt.settings.objectives), "units": INDEX_UNITS,
-        "converged": opt.converged, "rounds_used": len(opt.rounds), "rounds": rounds,
-        "optimum": {"x": opt.choice.x, "predicted": opt.choice.predicted,
-                    "simulated": _simulated_at(opt.final, opt.choice.x)},
-    })
-
-
-def _fit_targets(rd: Any, name: str) -> np.ndarray:
-    keep = np.ones(len(rd.data), bool)
-    keep[list(rd.rejected)] = False
-    keep &= (rd.data.status & FAILED) == 0
-    y = rd.data.y[name][keep]
-    return y[np.isfinite(y)]
-
-
-def _simulated_at(rd: Any, x: np.ndarray) -> dict[str, float] | None:
-    v = rd.verification
-    if v is None:
-        return None
-    i = int(np.argmin(np.linalg.norm(v.x - np.asarray(x), axis=1)))
-    if not np.allclose(v.x[i], x, rtol=0, atol=1e-12):
-        return None
-    return {k: float(v.simulated[k][i]) for k in INDEX_NAMES}
-
-
-def save_optimization(path: str | os.PathLike, opt: Any, reference: dict[str, Any] | None = None) -> dict[str, Path]:
-    """Write an optimization's files into the folder ``path``; return them by role.
-
-    ``optimization.json`` (:func:`optimization_summary`); ``optimum.csv`` (Table 2/3 analog: each
-    quantity at the chosen design, surrogate vs simulation); ``redesign.csv`` (Table 4 analog: the choice
-    for each T_s weight factor, with its distance to ``reference``'s optimum when given, ``reference``
-    being another system's ``optimization.json``); ``pareto_front.csv``; ``verification.csv`` (every
-    round); ``feasible_samples.csv`` (layer-1 ASA samples of the final round); ``tables.md``.
-    """
-    from .design import distance_between
-
-    path = Path(path)
-    path.mkdir(parents=True, exist_ok=True)
-    summary = optimization_summary(opt)
-    files: dict[str, Path] = {}
-    with atomic_open(path / "optimization.json", "w") as fh:
-        json.dump(summary, fh, indent=1)
-    files["json"] = path / "optimization.json"
-    rd = opt.final
-    objectives = list(opt.settings.objectives)
-    sim = summary["optimum"]["simulated"] or {}
-    rows = [[_head(n), opt.choice.x[i], "", ""] for i, n in enumerate(_X_NAMES)]
-    for k in INDEX_NAMES:
-        p, s = opt.choice.predicted[k], sim.get(k)
-        rows.append([_head(k), p, s, None if s in (None, 0) else abs(p - s) / abs(s)])
-    files["optimum"] = write_table(path / "optimum.csv", ["quantity", "surrogate", "simulation", "relative_error"],
-                                   rows)
-
-    ref_x = None if reference is None else np.asarray(reference["optimum"]["x"], float)
-    rows = []
-    for c in rd.choices:
-        s = _simulated_at(rd, c.x) or {}
-        dist = None if ref_x is None else distance_between(c.x, ref_x, opt.lower, opt.upper)
-        rows.append([c.ts_factor, *c.weights, *c.x, *(c.predicted[k] for k in objectives),
-                     *(s.get(k) for k in objectives), dist])
-    header = (["ts_weight_factor"] + [f"weight_{k}" for k in objectives] + [_head(n) for n in _X_NAMES]
-              + [f"surrogate_{_head(k)}" for k in objectives] + [f"simulation_{_head(k)}" for k in objectives]
-              + ["distance_to_reference_optimum [-]"])
-    files["redesign"] = write_table(path / "redesign.csv", header, rows)
-
-    files["pareto"] = write_table(path / "pareto_front.csv",
-                           [_head(n) for n in _X_NAMES] + [_head(k) for k in objectives] + ["surrogate_latch_time [s]"],
-                           [[*x, *f, t] for x, f, t in zip(rd.front.x, rd.front.f, rd.front.latch_time, strict=True)])
-    rows = []
-    for r in opt.rounds:
-        v = r.verification
-        if v is None:
-            continue
-        for i in range(len(v.x)):
-            vals = [val for k in INDEX_NAMES for val in (v.predicted[k][i], v.simulated[k][i], v.relative[k][i])]
-            rows.append([r.number, v.role[i], *v.x[i], int(v.status[i]), *vals])
-    header = (["round", "role"] + [_head(n) for n in _X_NAMES] + ["status"]
-              + [f"{p}_{_head(k)}" for k in INDEX_NAMES for p in ("surrogate", "simulation", "relerr")])
-    files["verification"] = write_table(path / "verification.csv", header, rows)
-    files["samples"] = write_table(path / "feasible_samples.csv",
-                            [_head(n) for n in _X_NAMES] + ["surrogate_latch_time [s]", "feasible"],
-                            [[*x, t, int(f)] for x, t, f in zip(rd.region.samples, rd.region.latch_time,
-                                                                 rd.region.feasible, strict=True)])
-    with atomic_open(path / "tables.md", "w") as fh:
-        fh.write(optimization_markdown(summary, reference))
-    files["markdown"] = path / "tables.md"
-    return files
-
-
-def _fmt(v: Any, digits: int = 4) -> str:
-    if v is None:
-        return "–"
-    if isinstance(v, (int, np.integer)):
-        return str(v)
-    return f"{float(v):.{digits}g}"
-
-
-def optimization_markdown(summary: dict[str, Any], reference: dict[str, Any] | None = None) -> str:
-    """Markdown tables of an :func:`optimization_summary`: the optimum (Tables 2/3), the T_s-weight
-    redesign (Table 4; distance to ``reference``'s optimum when given), the verification rounds."""
-    from .design import distance_between
-
-    system, objectives = summary["system"], summary["objectives"]
-    final = summary["rounds"][-1]
-    out = [f"# Hierarchical optimization: {system} system ({summary['joints']} joints)", ""]
-    reg = final["feasible_region"]
-    out += [f"Latch range {reg['latch_range'][0]}–{reg['latch_range'][1]} s; objectives "
-            f"{', '.join(objectives)}; {summary['rounds_used']} round(s); surrogate verified within "
-            f"{summary['settings']['tolerance']:.0%}: {'yes' if summary['converged'] else 'no'}.", ""]
-    out += [f"Layer 1 (ASA): feasible share of the design box {reg['grid_fraction']:.1%}; "
-            f"{reg['asa_feasible']} of {reg['asa_samples']} ASA samples feasible, covering "
-            f"{reg['asa_coverage']:.0%} of the feasible cells; region K ∈ [{_fmt(reg['lower'][0])}, "
-            f"{_fmt(reg['upper'][0])}] N m/rad, θ_r ∈ [{_fmt(reg['lower'][1])}, {_fmt(reg['upper'][1])}] π.", ""]
-    out += [f"Layer 2 (NSGA-II): {len(final['pareto_front']['x'])} distinct Pareto design(s).", ""]
-    opt = summary["optimum"]
-    sim = opt["simulated"] or {}
-    out += ["## Optimal design (weighted choice)", "", "| quantity | surrogate | simulation | relative error |",
-            "|---|---|---|---|",
-            f"| K [N m/rad] | {_fmt(opt['x'][0])} | | |", f"| θ_r [π rad] | {_fmt(opt['x'][1])} | | |"]
-    for k in INDEX_NAMES:
-        p, s = opt["predicted"].get(k), sim.get(k)
-        err = None if (p is None or s in (None, 0)) else abs(p - s) / abs(s)
-        out.append(f"| {_head(k)} | {_fmt(p)} | {_fmt(s)} | {'–' if err is None else f'{err:.1%}'} |")
-    out += ["", "## Redesign: weight of the stabilization time raised", ""]
-    ref = "" if reference is None else f" | distance to the {reference['system']} optimum"
-    out += ["| T_s weight factor | weights | K [N m/rad] | θ_r [π] | " + " | ".join(
-        f"{k} (sur./sim.)" for k in objectives) + ref + " |", "|---" * (4 + len(objectives) + bool(reference)) + "|"]
-    for c in final["choices"]:
-        s = c["simulated"] or {}
-        cells = [_fmt(c["ts_factor"]), "/".join(f"{w:.2f}" for w in c["weights"]), _fmt(c["x"][0]), _fmt(c["x"][1])]
-        cells += [f"{_fmt(c['predicted'][k])} / {_fmt(s.get(k))}" for k in objectives]
-        if reference is not None:
-            cells.append(_fmt(distance_between(c["x"], reference["optimum"]["x"], summary["lower"],
-                                               summary["upper"]), 3))
-        out.append("| " + " | ".join(cells) + " |")
-    out += ["", "## Verification of the surrogates (full-model re-simulation)", "",
-            "| round | designs | largest scaled error | " + " | ".join(f"max rel. err. {k}" for k in
-                                                                        dict.fromkeys(["latch_time"] + objectives))
-            + " |", "|---" * (3 + len(dict.fromkeys(["latch_time"] + objectives))) + "|"]
-    for r in summary["rounds"]:
-        vv = r["verification"]
-        if vv is None:
-            continue
-        errs = []
-        for k in dict.fromkeys(["latch_time"] + objectives):
-            e = [x for x in vv["relative"][k] if x is not None]
-            errs.append(f"{max(e):.1%}" if e else "–")
-        me = vv["max_error"]
-        me = "–" if me is None else f"{me:.1%}"
-        out.append(f"| {r['round']} | {len(vv['x'])} | {me} | " + " | ".join(errs) + " |")
-    return "\n".join(out) + "\n"
+def write_json(path: str | os.PathLike, obj: Any, indent: int | None = 1) -> Path:
+    """``obj`` as JSON (:func:`jsonable` first: arrays as lists, NaN and inf as null), written atomically."""
+    with atomic_open(path, "w", encoding="utf-8") as fh:
+        json.dump(jsonable(obj), fh, indent=indent, allow_nan=False)
+    return Path(path)

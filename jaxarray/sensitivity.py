@@ -35,7 +35,7 @@ from jaxtyping import Array, Float
 from .config import Config
 from .indices import INDEX_NAMES, INDEX_UNITS, smooth_indices
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params
-from .simulate import _simulate
+from .simulate import simulate_unchecked
 
 __all__ = ["INDEX_NAMES", "INDEX_UNITS", "DESIGN_NAMES", "Sensitivity", "SensitivityMap", "allowed_parameters",
            "sensitivity", "gradient_dict", "sensitivity_report", "sensitivity_map", "compare_with_surrogate"]
@@ -105,7 +105,7 @@ def _jacobian_fn(config: Config, wrt: tuple[str, ...], mode: str, checkpoint: bo
 
     def indices(x, params, design, settings):
         p, d = _apply(params, design, wrt, x)
-        r = _simulate(p, d, config, checkpoint=checkpoint, softmax_temperature=settings.softmax_temperature)
+        r = simulate_unchecked(p, d, config, checkpoint=checkpoint, softmax_temperature=settings.softmax_temperature)
         idx = smooth_indices(r, p, settings.latch_temperature, settings.window_width)
         y = jnp.stack([getattr(idx, n) for n in INDEX_NAMES])
         return y, y

@@ -30,7 +30,7 @@ from .integrators.generalized_alpha import StepProblem
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params, validate_single
 from .system import ArraySystem, MechanismState
 
-__all__ = ["Result", "simulate"]
+__all__ = ["Result", "simulate", "simulate_unchecked", "step_problem"]
 
 
 class Result(eqx.Module):
@@ -129,10 +129,12 @@ def simulate(params: Params, design: Design, config: Config | None = None, *, ch
         t = float(softmax_temperature)
         if not (t > 0 and t == t and t != float("inf")):
             raise InvalidParameterError(f"softmax_temperature = {t!r} must be a finite number > 0")
-    return _simulate(params, design, config, checkpoint=checkpoint, softmax_temperature=softmax_temperature)
+    return simulate_unchecked(params, design, config, checkpoint=checkpoint, softmax_temperature=softmax_temperature)
 
 
-def _problem(system: ArraySystem, params: Params, design: Design, mech: MechanismState) -> StepProblem:
+def step_problem(system: ArraySystem, params: Params, design: Design, mech: MechanismState) -> StepProblem:
+    """The integrator's view of one step: mass matrix, forces, constraints and the mechanism interface,
+    with the mechanism state ``mech`` frozen over the step."""
     return StepProblem(
         mass=system.mass_matrix(params),
         internal_force=lambda q, v: system.internal_force(q, v, params),
@@ -155,8 +157,10 @@ def _joint_forces(system: ArraySystem, out, lam) -> Array:
 
 
 @functools.partial(jax.jit, static_argnums=2, static_argnames="checkpoint")
-def _simulate(params: Params, design: Design, config: Config, checkpoint: bool = False,
-              softmax_temperature: float | None = None) -> Result:
+def simulate_unchecked(params: Params, design: Design, config: Config, checkpoint: bool = False,
+                       softmax_temperature: float | None = None) -> Result:
+    """:func:`simulate` without the validation of concrete values: the jitted program itself, for callers
+    that validate a whole batch once (sweeps, sensitivities, benchmarks) and vmap this function."""
     system = ArraySystem(config)
     integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations,
                              max_iterations=config.newton_max_iterations, tol=config.newton_tol)
@@ -166,7 +170,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
     q0 = system.initial_coords(params)
     v0 = jnp.zeros_like(q0)
     mech0 = system.initial_mechanism_state(params)
-    alpha0 = integ.init(_problem(system, params, design, mech0), q0, v0)
+    alpha0 = integ.init(step_problem(system, params, design, mech0), q0, v0)
     out0 = system.mechanism_output(q0, v0, mech0, params, design)
     f0 = _joint_forces(system, out0, alpha0.lam)
     zeros_j = jnp.zeros_like(f0)
@@ -183,7 +187,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
 
     def one_step(matrix, carry: _Carry, step_index):
         t_new = (step_index + 1) * h
-        problem = _problem(system, params, design, carry.mech)
+        problem = step_problem(system, params, design, carry.mech)
         alpha, dq, taken = integ.step(problem, carry.alpha, matrix, active=~carry.failed)
         mech = system.update_mechanism_state(carry.mech, alpha.q, alpha.v, t_new, params, h)
         out = system.mechanism_output(alpha.q, alpha.v, mech, params, design)
@@ -235,7 +239,7 @@ def _simulate(params: Params, design: Design, config: Config, checkpoint: bool =
         )
 
     def one_output(carry: _Carry, k):
-        matrix = integ.iteration_matrix(_problem(system, params, design, carry.mech), carry.alpha)
+        matrix = integ.iteration_matrix(step_problem(system, params, design, carry.mech), carry.alpha)
         carry = eqx.tree_at(lambda c: (c.peak_force, c.peak_lock), carry, (carry.force, jnp.abs(carry.lock)))
         carry, _ = jax.lax.scan(lambda c, i: (one_step(matrix, c, i), None), carry,
                                 k * nsub + jnp.arange(nsub))

@@ -35,7 +35,8 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .design import design_to_x
-from .results import INDEX_NAMES, SweepResult
+from .indices import INDEX_NAMES
+from .results import SweepResult
 
 __all__ = ["RBFSurrogate", "fit_rbf", "fit_indices", "relative_errors", "loo_residuals", "design_inputs",
            "DEFAULT_WIDTHS", "DEFAULT_REGULARIZATIONS"]

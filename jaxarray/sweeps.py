@@ -40,8 +40,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import ArrayLike
 
+from ._version import __version__
 from .config import Config
-from .design import design_grid
 from .indices import FAILED, compute_indices
 from .params import FIELD_NDIM, Design, InvalidParameterError, Params, validate_design, validate_params
 from .results import (
@@ -54,11 +54,11 @@ from .results import (
     save_sweep,
     write_csv,
 )
-from .simulate import _simulate
+from .simulate import simulate_unchecked
 
-__all__ = ["sweep", "design_grid", "expand", "batched_fields", "describe_progress", "SweepMismatchError"]
+__all__ = ["sweep", "sweep_indices", "expand", "batched_fields", "describe_progress", "SweepMismatchError",
+           "DamagedChunkWarning"]
 
-_SCALAR_NDIM = FIELD_NDIM
 
 
 class SweepMismatchError(ValueError):
@@ -68,11 +68,11 @@ class SweepMismatchError(ValueError):
 def expand(designs: Design, params: Params, name: str, values: ArrayLike) -> tuple[Design, Params]:
     """Every design with every value of the Params field ``name`` (design-major): returns designs
     and params batched over ``len(designs) * len(values)``. Already-batched fields are repeated."""
-    if name not in _SCALAR_NDIM:
+    if name not in FIELD_NDIM:
         raise InvalidParameterError(f"{name!r} is not a Params field (see `jaxarray params`)")
     n = _n_designs(designs)
     values = np.asarray(values, float)
-    if values.ndim != _SCALAR_NDIM[name] + 1:
+    if values.ndim != FIELD_NDIM[name] + 1:
         raise InvalidParameterError(f"values of {name} must have shape (m,) + the field's shape; got {values.shape}")
     m = values.shape[0]
     rep = lambda x: np.repeat(np.asarray(x, float), m, axis=0)  # noqa: E731
@@ -85,7 +85,7 @@ def expand(designs: Design, params: Params, name: str, values: ArrayLike) -> tup
 def batched_fields(params: Params, n: int) -> list[str]:
     """Names of the Params fields that carry one value per design (a leading axis of length n)."""
     out = []
-    for name, ndim in _SCALAR_NDIM.items():
+    for name, ndim in FIELD_NDIM.items():
         shape = np.shape(getattr(params, name))
         if len(shape) == ndim + 1:
             if shape[0] != n:
@@ -110,7 +110,7 @@ def _n_designs(designs: Design) -> int:
 def _kernel(config: Config, batched: tuple[str, ...], series: bool, devices: tuple) -> Callable:
     """The jitted chunk function for one configuration, set of batched fields and device set."""
     def one(params: Params, design: Design) -> dict:
-        r = _simulate(params, design, config)
+        r = simulate_unchecked(params, design, config)
         ind = compute_indices(r, params, config)
         out = {name: getattr(ind, name) for name in INDEX_NAMES}
         out.update(status=ind.status, failure_time=r.failure_time, hinge_latch_time=r.latch_time,
@@ -119,11 +119,11 @@ def _kernel(config: Config, batched: tuple[str, ...], series: bool, devices: tup
             out.update({name: getattr(r, name) for name in SERIES_NAMES if name != "t"})
         return out
 
-    axes = Params(**{f: (0 if f in batched else None) for f in _SCALAR_NDIM})
+    axes = Params(**{f: (0 if f in batched else None) for f in FIELD_NDIM})
     fn = jax.vmap(one, in_axes=(axes, 0))
     if len(devices) > 1:
         mesh = Mesh(np.array(devices), ("d",))
-        specs = Params(**{f: (PartitionSpec("d") if f in batched else PartitionSpec()) for f in _SCALAR_NDIM})
+        specs = Params(**{f: (PartitionSpec("d") if f in batched else PartitionSpec()) for f in FIELD_NDIM})
         fn = jax.shard_map(fn, mesh=mesh, in_specs=(specs, PartitionSpec("d")), out_specs=PartitionSpec("d"),
                            check_vma=False)
     return jax.jit(fn)
@@ -266,7 +266,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
     ticking = threading.Event()
     if not bar.disable:  # keep the elapsed time moving while a chunk runs (chunks take minutes)
         threading.Thread(target=_tick, args=(bar, ticking), daemon=True).start()
-    shared = {f: getattr(params, f) for f in _SCALAR_NDIM if f not in batched}
+    shared = {f: getattr(params, f) for f in FIELD_NDIM if f not in batched}
     try:
         for k in range(n_chunks):
             if k in store:
@@ -336,8 +336,6 @@ def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, c
                                  "(resume=True, --resume) to keep the chunks that belong to this sweep")
     if jax.process_index() != 0:
         return chunk_size
-    from . import __version__
-
     (out / "chunks").mkdir(parents=True, exist_ok=True)
     _atomic_savez(out / "designs.npz", **designs, **{f"param_{k}": v for k, v in varied.items()})
     with atomic_open(manifest, "w") as fh:
@@ -356,3 +354,12 @@ def describe_progress(out: str | os.PathLike) -> dict[str, int]:
     n_chunks = -(-int(manifest["n_designs"]) // int(manifest["chunk_size"]))
     done = sum(_chunk_path(Path(out), k).exists() for k in range(n_chunks))
     return {"done": done, "total": n_chunks}
+
+
+def sweep_indices(params: Params, designs: Design, config: Config, *, out: str | os.PathLike | None = None,
+                  chunk_size: int | None = None, progress: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The indices (name -> (N,)) and status bits (N,) of a :func:`sweep` without time series, resumable in
+    ``out`` when given: the simulator the optimizers call for their verification and sampling batches."""
+    r = sweep(params, designs, config, out=out, resume=out is not None, series=False, chunk_size=chunk_size,
+              progress=progress)
+    return {k: np.asarray(r.indices[k], float) for k in INDEX_NAMES}, np.asarray(r.status, int)

@@ -123,7 +123,8 @@ class ArraySystem(eqx.Module):
     def n_interface(self) -> int:
         return 4 * self.n_clearance + self.n_hinges + 1
 
-    def _panel_q(self, q, k):
+    def panel_coords(self, q: Array, k: int) -> Array:
+        """Panel k's coordinates within the system's q."""
         off = self.offsets
         return q[off[k]:off[k + 1]]
 
@@ -161,14 +162,14 @@ class ArraySystem(eqx.Module):
         return jax.scipy.linalg.block_diag(*blocks)
 
     # ---- kinematics ---------------------------------------------------------------------
-    def _hinge_frames(self, q, params: Params):
+    def hinge_frames(self, q: Array, params: Params) -> tuple:
         """Per hinge: (bearing point, parent direction, journal point, child root direction)."""
         q_hub = q[:4]
         parent_point = NCFHub.point(q_hub, self.bearing_local(params), params)
         parent_dir = NCFHub.axis(q_hub)
         frames = []
         for k, panel in enumerate(self.panels):
-            qk = self._panel_q(q, k)
+            qk = self.panel_coords(q, k)
             root, root_dir = panel.root(qk)
             frames.append((parent_point, parent_dir, root, root_dir))
             parent_point, parent_dir = panel.tip(qk)
@@ -184,7 +185,7 @@ class ArraySystem(eqx.Module):
 
     def hinge_angles(self, q, params: Params) -> Float[Array, " h"]:
         """theta_i from the end slopes (ANCF) or body axes (rigid) [rad] (MODEL.md §3)."""
-        frames = self._hinge_frames(q, params)
+        frames = self.hinge_frames(q, params)
         return jnp.stack([self._relative_angle(k, f[1], f[3], params) for k, f in enumerate(frames)])
 
     def chord_angles(self, q, params: Params) -> Float[Array, " h"]:
@@ -192,7 +193,7 @@ class ArraySystem(eqx.Module):
         parent = NCFHub.axis(q[:4])
         out = []
         for k, panel in enumerate(self.panels):
-            qk = self._panel_q(q, k)
+            qk = self.panel_coords(q, k)
             chord = panel.tip(qk)[0] - panel.root(qk)[0]
             out.append(self._relative_angle(k, parent, chord, params))
             parent = chord
@@ -205,7 +206,7 @@ class ArraySystem(eqx.Module):
 
     def interface(self, q, params: Params) -> Float[Array, " r"]:
         """Interface coordinates s(q): [e_k, alpha_J,k, alpha_B,k]* (clearance), theta, phi."""
-        frames = self._hinge_frames(q, params)
+        frames = self.hinge_frames(q, params)
         parts = []
         if self.clearance:
             for bearing, parent_dir, journal, child_dir in frames:
@@ -218,9 +219,9 @@ class ArraySystem(eqx.Module):
     def constraints(self, q, params: Params) -> Float[Array, " m"]:
         """Phi(q): hub rigidity, rigid-panel rigidity, and pinned joints when ideal."""
         parts = [NCFHub.constraints(q[:4], params)]
-        parts += [p.constraints(self._panel_q(q, k), params) for k, p in enumerate(self.panels)]
+        parts += [p.constraints(self.panel_coords(q, k), params) for k, p in enumerate(self.panels)]
         if not self.clearance:
-            for bearing, _, journal, _ in self._hinge_frames(q, params):
+            for bearing, _, journal, _ in self.hinge_frames(q, params):
                 parts.append(ideal_joint_constraint(journal, bearing))
         return jnp.concatenate(parts)
 
@@ -288,7 +289,7 @@ class ArraySystem(eqx.Module):
 
     def internal_force(self, q, v, params: Params) -> Float[Array, " n"]:
         parts = [jnp.zeros(4)]
-        parts += [p.internal_force(self._panel_q(q, k), self._panel_q(v, k), params)
+        parts += [p.internal_force(self.panel_coords(q, k), self.panel_coords(v, k), params)
                   for k, p in enumerate(self.panels)]
         return jnp.concatenate(parts)
 
@@ -296,7 +297,7 @@ class ArraySystem(eqx.Module):
         """Block-diagonal (K, C) of the bodies' internal forces."""
         ks, cs = [jnp.zeros((4, 4))], [jnp.zeros((4, 4))]
         for k, p in enumerate(self.panels):
-            kk, ck = p.internal_jacobians(self._panel_q(q, k), self._panel_q(v, k), params)
+            kk, ck = p.internal_jacobians(self.panel_coords(q, k), self.panel_coords(v, k), params)
             ks.append(kk)
             cs.append(ck)
         return jax.scipy.linalg.block_diag(*ks), jax.scipy.linalg.block_diag(*cs)
@@ -341,13 +342,13 @@ class ArraySystem(eqx.Module):
         """Total mechanical energy [J]: kinetic, strain, springs, cable loop, latches, contact,
         and the controller's proportional term ``K_p phi^2 / 2``."""
         kinetic = 0.5 * v @ self.mass_matrix(params) @ v
-        strain = sum(p.elastic_energy(self._panel_q(q, k), params) for k, p in enumerate(self.panels))
+        strain = sum(p.elastic_energy(self.panel_coords(q, k), params) for k, p in enumerate(self.panels))
         theta = self.hinge_angles(q, params)
         potential = (spring_potential(theta, design, params) + ccl_potential(theta, params, self.cables)
                      + latch_potential(theta, state.engaged, params, state.hooked)
                      + attitude_potential(self.hub_angle(q), params))
         if self.clearance:
-            for bearing, _, journal, _ in self._hinge_frames(q, params):
+            for bearing, _, journal, _ in self.hinge_frames(q, params):
                 potential = potential + contact_potential(journal - bearing, params)
         return kinetic + strain + potential
 

@@ -144,7 +144,7 @@ def test_first_bending_frequency(clamped_modes):
     f1 = math.sqrt(lam[0]) / (2.0 * math.pi)
     ref = _beam_frequency(1.875104)
     assert abs(ref - 5.109) < 1e-3  # the 5.11 Hz of MODEL.md §2
-    assert abs(f1 / ref - 1.0) < 1e-2
+    assert abs(f1 / ref - 1.0) < 5e-5  # measured 1.4e-5 (5 elements)
     # The mode is transverse: the y positions and y slopes carry it.
     y_part = np.linalg.norm(vec[1::2, 0]) / np.linalg.norm(vec[:, 0])
     assert y_part > 0.999999
@@ -154,7 +154,7 @@ def test_second_bending_frequency(clamped_modes):
     lam, vec = clamped_modes
     f2 = math.sqrt(lam[1]) / (2.0 * math.pi)
     ref = _beam_frequency(4.694091)
-    assert abs(f2 / ref - 1.0) < 2e-2
+    assert abs(f2 / ref - 1.0) < 2e-3  # measured 5e-4 (5 elements)
     y_part = np.linalg.norm(vec[1::2, 1]) / np.linalg.norm(vec[:, 1])
     assert y_part > 0.999999
 

@@ -197,8 +197,9 @@ def test_impact_restitution(params, impact_solver, mass, speed):
     rebound, peak, x_end = (float(a) for a in impact_solver(params, mass, speed))
     assert x_end < -1e-5  # separated well before the end
     restitution = rebound / speed
-    # LN's hysteresis factor assumes c_e near 1; for c_e = 0.9 the effective value is ~1.5 % high.
-    assert abs(restitution / C_E - 1.0) < 0.05, restitution
+    # LN's hysteresis factor assumes c_e near 1; for c_e = 0.9 the effective value is 0.9132 (measured), 1.5 %
+    # high: the band holds that known bias with a 2x margin.
+    assert abs(restitution / C_E - 1.0) < 0.03, restitution
 
 
 def test_impact_restitution_similarity(params, impact_solver):

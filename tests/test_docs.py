@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import re
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import numpy as np
 import pytest
 
 import jaxarray as ja
-from jaxarray.cli import _build_parser
+from jaxarray.cli import build_parser
 
 ROOT = Path(__file__).resolve().parent.parent
 GUIDE = ROOT / "docs" / "user_guide.md"
@@ -207,7 +208,7 @@ def test_tags_match_model(tables):
 
 
 def _subcommands() -> dict[str, argparse.ArgumentParser]:
-    parser = _build_parser()
+    parser = build_parser()
     action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     return dict(action.choices)
 
@@ -229,3 +230,86 @@ def test_every_subcommand_and_option_is_documented(guide):
                 if option.startswith("--") and option != "--help":
                     assert option in section, f"`jaxarray {name} {option}` is not in its section of the guide"
     assert "jaxarray reproduce" in guide
+
+
+#: Where each Params/Config field's value sits in MODEL.md §2: (row key, position among the numbers of the
+#: row's value cell, factor from the printed unit to SI).
+MODEL_VALUES: dict[str, tuple[str, int, float]] = {
+    "hub_side": ("hub: square side", 0, 1.0), "hub_mass": ("hub: square side", 1, 1.0),
+    "hub_inertia": ("hub: square side", 2, 1.0), "panel_length": ("panel: length L", 0, 1.0),
+    "panel_width": ("panel: length L", 1, 1.0), "panel_thickness": ("panel: length L", 2, 1.0),
+    "panel_density": ("panel: equivalent density", 0, 1.0), "panel_modulus": ("panel: equivalent density", 1, 1.0),
+    "panel_damping": ("panel: structural damping", 0, 1.0), "journal_radius": ("journal radius R_J", 0, 1.0),
+    "bearing_radius": ("journal radius R_J", 1, 1.0), "journal_modulus": ("journal material", 0, 1e9),
+    "journal_poisson": ("journal material", 1, 1.0), "bearing_modulus": ("bearing material", 0, 1e9),
+    "bearing_poisson": ("bearing material", 1, 1.0), "restitution": ("restitution coefficient", 0, 1.0),
+    "friction": ("friction coefficient", 0, 1.0), "friction_v0": ("friction velocity tolerances", 0, 1.0),
+    "friction_v1": ("friction velocity tolerances", 1, 1.0), "ccl_stiffness": ("closed cable loop", 0, 1.0),
+    "ccl_damping": ("closed cable loop", 1, 1.0), "latch_stiffness": ("latch stiffness", 0, 1.0),
+    "latch_damping": ("latch stiffness", 1, 1.0), "latch_free_play": ("latch free play", 0, 1.0),
+    "attitude_kp": ("attitude controller gains", 0, 1.0), "attitude_kd": ("attitude controller gains", 1, 1.0),
+    "settle_tolerance": ("stabilization tolerance", 0, 1.0), "n_elements": ("elements per panel", 0, 1.0),
+    "rho_inf": ("spectral radius", 0, 1.0),
+}
+_NUMBER = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?(?:e[-+]?\d+)?)(π)?|(?<![\w.])(π)")
+
+
+def _model_values() -> dict[str, tuple[list[float], str]]:
+    """Row key -> (the numbers of its value cell, multiples of π converted, in order; its tag)."""
+    text = MODEL.read_text(encoding="utf-8")
+    section = re.search(r"^## 2\..*?(?=^## )", text, flags=re.S | re.M).group(0)
+    rows = {}
+    for line in section.splitlines():
+        if not line.startswith("|") or set(line) <= set("|-: "):
+            continue
+        quantity, value, tag = _cells(line)[:3]
+        if quantity == "quantity":
+            continue
+        value = re.sub(r"\(.*?\)", "", value)  # drop derived values in parentheses
+        nums = []
+        for m in _NUMBER.finditer(value):
+            if m.group(3):
+                nums.append(math.pi)
+            else:
+                nums.append(float(m.group(1)) * (math.pi if m.group(2) else 1.0))
+        rows[quantity] = (nums, re.findall(r"\b(seed|standard|assumed)\b", tag)[-1])
+    return rows
+
+
+def _row(rows: dict, key: str):
+    hits = [v for q, v in rows.items() if key in q]
+    assert len(hits) == 1, key
+    return hits[0]
+
+
+def test_model_preset_equals_model_md_and_defaults_keep_its_seed_values():
+    """The ``model`` preset holds MODEL.md §2's numbers for every field it lists; the package defaults
+    (``Params()``, ``Config()``) equal them where MODEL.md tags the value seed or standard (only assumed
+    values may be calibrated)."""
+    if not MODEL.exists():
+        pytest.skip(f"{MODEL} not found (MODEL.md lives in the shared reference folder)")
+    from jaxarray.params_file import load_params
+
+    rows = _model_values()
+    model = load_params("model")[0]
+    defaults = {"Params": ja.Params(), "Config": ja.Config()}
+    checked = 0
+    for name, (key, pos, unit) in MODEL_VALUES.items():
+        nums, tag = _row(rows, key)
+        expected = nums[pos] * unit
+        kind = "Config" if name in {f.name for f in dataclasses.fields(ja.Config)} else "Params"
+        if kind == "Params":
+            assert float(getattr(model, name)) == pytest.approx(expected, rel=1e-4), name  # 16.667 is rounded
+        if tag in ("seed", "standard"):
+            assert float(getattr(defaults[kind], name)) == pytest.approx(expected, rel=1e-4), name
+            checked += 1
+    lock = _row(rows, "deployment (lock) angles")[0]
+    np.testing.assert_allclose(ja.Params().lock_angle, lock, rtol=1e-12)
+    np.testing.assert_allclose(model.lock_angle, lock, rtol=1e-12)
+    k_range = _row(rows, "torsion spring 1")[0][-2:]
+    from jaxarray.design import PRELOAD_RANGE, STIFFNESS_RANGE
+
+    assert STIFFNESS_RANGE == tuple(k_range)
+    lo, hi = _row(rows, "residual preload angle")[0][:2]  # "[0.5, 2.5]π"
+    np.testing.assert_allclose(PRELOAD_RANGE, (lo * math.pi, hi * math.pi), rtol=1e-12)
+    assert checked >= 4  # n_elements, journal and bearing radius, settle_tolerance (seed); lock angles above

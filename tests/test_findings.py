@@ -8,7 +8,8 @@ import pytest
 import jaxarray as ja
 from jaxarray.design import design_grid
 from jaxarray.findings import check
-from jaxarray.results import INDEX_NAMES, SweepResult
+from jaxarray.indices import INDEX_NAMES
+from jaxarray.results import SweepResult
 
 GRID = (5, 5)
 D = design_grid((0.1, 0.5), (0.5 * math.pi, 2.5 * math.pi), GRID)

@@ -13,6 +13,7 @@ import pytest
 
 import jaxarray as ja
 from jaxarray.cli import main
+from jaxarray.indices import INDEX_NAMES
 from jaxarray.optimize.hierarchical import (
     HierarchicalSettings,
     TrainingSet,
@@ -25,8 +26,9 @@ from jaxarray.optimize.hierarchical import (
     training_set,
     weighted_choice,
 )
+from jaxarray.optimize.report import save_optimization
 from jaxarray.plots import plot_optimization
-from jaxarray.results import INDEX_NAMES, SweepResult, jsonable, save_optimization
+from jaxarray.results import SweepResult, jsonable
 
 LOWER = np.array([0.1, 0.5])
 UPPER = np.array([0.5, 2.5])

@@ -11,7 +11,7 @@ import pytest
 
 import jaxarray as ja
 from jaxarray.integrators import GeneralizedAlpha
-from jaxarray.simulate import _problem, _simulate
+from jaxarray.simulate import simulate_unchecked, step_problem
 from jaxarray.system import ArraySystem
 
 DESIGN = ja.Design(0.3, 1.5 * math.pi)
@@ -21,7 +21,7 @@ def _reference_theta(config: ja.Config, params: ja.Params, t_end: float) -> np.n
     """The same equations as an index-1 ODE, M a + G^T lam = Q, G a = -(G v)_q v, by Dopri8."""
     system = ArraySystem(config)
     mech = system.initial_mechanism_state(params)
-    problem = _problem(system, params, DESIGN, mech)
+    problem = step_problem(system, params, DESIGN, mech)
     n = system.n_coords
 
     def rhs(t, y, args):
@@ -49,7 +49,7 @@ def test_second_order_convergence_against_diffrax():
     base = ja.Config(system="rigid", joints="ideal", t_end=t_end, output_interval=0.02)
     ref = _reference_theta(base, params, t_end)
     errors = []
-    for dt in (4e-3, 2e-3, 1e-3):
+    for dt in (4e-3, 2e-3, 1e-3, 5e-4):  # three observed orders
         r = ja.simulate(params, DESIGN, base.replace(dt=dt))
         assert not bool(r.failed)
         errors.append(np.max(np.abs(np.asarray(r.theta[-1]) - ref)))
@@ -59,7 +59,7 @@ def test_second_order_convergence_against_diffrax():
 
 
 def test_energy_conserved_without_dissipation():
-    """rho_inf = 1, no damping, friction, control or restitution loss: total energy drifts <= 1e-3
+    """rho_inf = 1, no damping, friction, control or restitution loss: total energy drifts <= 3e-4
     over a full deployment (both latches engage, with impacts at the clearance joints)."""
     params = ja.Params().replace(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0,
                                  friction=0.0, attitude_kp=0.0, attitude_kd=0.0)
@@ -69,7 +69,7 @@ def test_energy_conserved_without_dissipation():
     assert np.all(np.isfinite(np.asarray(r.latch_time)))
     energy = np.asarray(r.energy)
     drift = np.max(np.abs(energy - energy[0])) / energy[0]
-    assert drift <= 1e-3, drift
+    assert drift <= 3e-4, drift  # measured 9.4e-5
     # The same run with the default dissipation must lose energy (the check can fail).
     lossy = ja.simulate(ja.Params(), ja.Design(0.5, 2.5 * math.pi), config.replace(rho_inf=0.8))
     assert float(lossy.energy[-1]) < 0.9 * energy[0]
@@ -89,7 +89,7 @@ def test_newton_failure_is_flagged_not_numbers():
 def test_one_trace_per_configuration():
     """Different parameter and design values reuse the compiled program."""
     config = ja.Config(system="rigid", t_end=0.002, dt=1e-4, output_interval=1e-3)
-    counted = jax.jit(eqx.debug.assert_max_traces(_simulate.__wrapped__, max_traces=1), static_argnums=2)
+    counted = jax.jit(eqx.debug.assert_max_traces(simulate_unchecked.__wrapped__, max_traces=1), static_argnums=2)
     for k, c in ((0.1, 5e-5), (0.4, 2e-5)):
         counted(ja.Params().replace(bearing_radius=0.01 + c), ja.Design(k, 2.0), config)
 
@@ -121,7 +121,7 @@ def test_gradient_through_a_short_run_matches_finite_differences():
     params = ja.Params()
 
     def theta1(k):
-        return _simulate(params, ja.Design(k, 1.5 * math.pi), config).theta[-1, 0]
+        return simulate_unchecked(params, ja.Design(k, 1.5 * math.pi), config).theta[-1, 0]
 
     grad = float(jax.jit(jax.grad(theta1))(0.3))
     f = jax.jit(theta1)

@@ -1,5 +1,5 @@
 """Positions and eccentricities from ``Result.q`` (jaxarray.kinematics) and the motion figures
-(jaxarray.plots_kinematics), against the folded geometry of MODEL.md §2, rigid-body invariants,
+(jaxarray.plots.kinematics), against the folded geometry of MODEL.md §2, rigid-body invariants,
 a circular arc, and positions recomputed by hand from the NCF coordinates."""
 
 import math
@@ -11,7 +11,7 @@ from PIL import Image
 
 import jaxarray as ja
 from jaxarray import kinematics as kin
-from jaxarray.plots_kinematics import animate_deployment, frame_indices, plot_journal_orbit
+from jaxarray.plots import animate_deployment, frame_indices, plot_journal_orbit
 from jaxarray.results import load_run, save_run
 
 PARAMS = ja.Params()

@@ -12,7 +12,7 @@ import pytest
 
 import jaxarray as ja
 from jaxarray.indices import compute_indices
-from jaxarray.simulate import _simulate
+from jaxarray.simulate import simulate_unchecked
 
 LOCK = np.array([0.5 * math.pi, math.pi])
 
@@ -21,7 +21,7 @@ def test_flexible_free_play_runs_through_both_latches_and_the_impulse_window():
     """Issue 8's bug: the flexible system diverged one step after hinge 2 latched with any free play."""
     params = ja.Params().replace(latch_free_play=0.03)
     config = ja.Config(system="flexible", t_end=3.2)
-    r = _simulate(params, ja.Design(0.5, 2.5 * math.pi), config)
+    r = simulate_unchecked(params, ja.Design(0.5, 2.5 * math.pi), config)
     ind = compute_indices(r, params, config)
     assert not bool(r.failed)
     assert np.all(np.isfinite(np.asarray(r.latch_time)))
@@ -43,7 +43,7 @@ def fine_rigid():
 def test_pin_engages_by_overtravel_and_dwell(fine_rigid, overtravel, dwell):
     config, design = fine_rigid
     params = ja.Params().replace(latch_overtravel=overtravel, latch_dwell=dwell, latch_free_play=0.02)
-    r = _simulate(params, design, config)
+    r = simulate_unchecked(params, design, config)
     t, theta = np.asarray(r.t), np.asarray(r.theta)
     for i in range(2):
         past = theta[:, i] >= LOCK[i] + overtravel
@@ -67,7 +67,7 @@ def test_slack_cable_loop_lets_the_hinges_drift_by_the_dead_band():
     design = ja.Design(0.3, 1.5 * math.pi)
 
     def mismatch(p, cfg):
-        r = _simulate(p, design, cfg)
+        r = simulate_unchecked(p, design, cfg)
         th = np.asarray(r.theta)
         return np.max(np.abs(th[:, 0] - th[:, 1] / 2))
 
@@ -101,7 +101,7 @@ def _brute_settle(t, dev, tol, latch, window=None):
 def test_stabilization_time_definitions():
     config = ja.Config(system="rigid", joints="ideal", t_end=0.4)
     params = ja.Params().replace(settle_tolerance=0.02, settle_window=0.05)
-    r = _simulate(params, ja.Design(0.3, 1.5 * math.pi), config)
+    r = simulate_unchecked(params, ja.Design(0.3, 1.5 * math.pi), config)
     t = np.asarray(r.t)
     rng = np.random.default_rng(3)
     decay = np.exp(-t / 0.08)[:, None]

@@ -8,8 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from jaxarray import Config, Params, plots
-from jaxarray.results import INDEX_NAMES, SweepResult
+from jaxarray import Config, Params
+from jaxarray.indices import INDEX_NAMES
+from jaxarray.plots import sweep as plots
+from jaxarray.results import SweepResult
 
 PNG = b"\x89PNG\r\n\x1a\n"
 K = np.array([0.05, 0.12, 0.25])  # [N m/rad]
@@ -72,7 +74,7 @@ def test_response_surfaces_write_files(tmp_path):
 
 def test_surface_labels_and_nan_marks():
     r = _sweep()
-    fig = plots._figure_surface(r, "latch_time")
+    fig = plots.figure_surface(r, "latch_time")
     ax = fig.axes[0]
     assert _colourbar_labels(fig) == ["latch time [s]"]
     assert "π" in ax.get_ylabel() and "θ_r" in ax.get_ylabel()
@@ -92,9 +94,9 @@ def test_surface_labels_and_nan_marks():
 
 def test_surface_units_and_not_settled_reason():
     r = _sweep()
-    assert _colourbar_labels(plots._figure_surface(r, "max_lock_torque")) == ["max lock torque [N·m]"]
-    assert _colourbar_labels(plots._figure_surface(r, "impulse_sum")) == ["impulse sum [N·s]"]
-    ax = plots._figure_surface(r, "stabilization_time").axes[0]
+    assert _colourbar_labels(plots.figure_surface(r, "max_lock_torque")) == ["max lock torque [N·m]"]
+    assert _colourbar_labels(plots.figure_surface(r, "impulse_sum")) == ["impulse sum [N·s]"]
+    ax = plots.figure_surface(r, "stabilization_time").axes[0]
     labels = {line.get_label() for line in ax.get_lines()}
     assert "no value: not settled (1)" in labels
 
@@ -109,7 +111,7 @@ def test_large_grid_uses_contours(tmp_path):
     from matplotlib.contour import ContourSet
 
     r = _sweep(shape=(10, 12))
-    fig = plots._figure_surface(r, "max_contact_force")
+    fig = plots.figure_surface(r, "max_contact_force")
     assert any(isinstance(c, ContourSet) for c in fig.axes[0].get_children())
     paths = plots.plot_response_surfaces(r, tmp_path, formats=("png", "svg"))
     assert len(paths) == 12 and all(p.stat().st_size > 0 for p in paths)
@@ -124,9 +126,9 @@ def test_surfaces_need_grid(tmp_path):
 
 def test_nearest_stiffness():
     r = _sweep()
-    assert plots._nearest_stiffness(r, 0.1) == pytest.approx(0.12)
-    assert plots._nearest_stiffness(r, 0.2) == pytest.approx(0.25)
-    assert plots._nearest_stiffness(r, 10.0) == pytest.approx(0.25)
+    assert plots.nearest_stiffness(r, 0.1) == pytest.approx(0.12)
+    assert plots.nearest_stiffness(r, 0.2) == pytest.approx(0.25)
+    assert plots.nearest_stiffness(r, 10.0) == pytest.approx(0.25)
 
 
 def test_series_by_preload_files(tmp_path):

@@ -12,7 +12,7 @@ import pytest
 import jaxarray as ja
 from jaxarray.cli import check_work, main
 from jaxarray.design import design_grid
-from jaxarray.results import INDEX_NAMES
+from jaxarray.indices import INDEX_NAMES
 from jaxarray.sweeps import DamagedChunkWarning, SweepMismatchError, sweep
 
 PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2)

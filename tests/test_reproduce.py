@@ -1,6 +1,6 @@
-"""``jaxarray reproduce --quick``: the whole study end to end (one run shared by the module), its report
-against numbers recomputed from the stored sweeps and a fresh simulation, reuse of finished stages,
-and bad input."""
+"""The whole study end to end on a test preset (one run shared by the module): its report against numbers
+recomputed from the stored sweeps and a fresh simulation, the held-out and refinement stages, reuse of
+finished stages, damaged stored stages, and bad input."""
 
 import json
 import math
@@ -14,17 +14,31 @@ import pytest
 
 import jaxarray as ja
 from jaxarray.cli import main
-from jaxarray.reproduce import ARTIFACTS, STAGES
+from jaxarray.optimize.hierarchical import HierarchicalSettings
 from jaxarray.results import load_sweep
+from jaxarray.study import ARTIFACTS, STAGES, Study, StudySettings
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED_ARTIFACTS = [f"fig{k:02d}" for k in range(8, 20)] + ["table2", "table3", "table4"]
 
+#: A test preset of the study: the latch angles of tests/test_sweep.py (both hinges latch within ~1 s over
+#: the box), a 0.2 s impulse window and a 0.03 rad settling band so that a 2.5 s horizon holds latching,
+#: the window and settling; 2 held-out Sobol designs (the fresh stage runs) and 2 rounds with a tolerance
+#: no surrogate meets, so the refinement round runs too. The real `reproduce --quick` is the README's first
+#: command and runs with `-m slow` (test_quick_preview_runs_end_to_end).
+PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2, settle_tolerance=0.03,
+                   panel_damping=1e-3)
+OPT = HierarchicalSettings(latch_range=(0.7, 0.95), asa_chains=4, asa_evaluations=200, population_size=16,
+                           generations=10, n_verify=1, tolerance=1e-6, max_rounds=2, ts_weight_factors=(1.0, 4.0))
+SETTINGS = StudySettings(grid=(3, 3), stiffness_range=(0.3, 0.5), preload_range=(1.5 * math.pi, 2.5 * math.pi),
+                         t_end=2.5, n_fresh=2, optimization=OPT, example_design=(0.4, 2.0 * math.pi),
+                         series_stiffness=(0.3, 0.4), chunk_size=9)
+
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce") / "quick"
-    assert main(["reproduce", "--quick", "--out", str(out), "--quiet", "--compile-cache", "off"]) == 0
+    out = tmp_path_factory.mktemp("reproduce") / "test-preset"
+    Study(out, SETTINGS, PARAMS, progress=False).run()
     return out
 
 
@@ -74,30 +88,46 @@ def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
         q, s, sim, _ = line.split(",")
         rows[q] = (float(s), float(sim) if sim else None)
     k, th = rows["stiffness K [N m/rad]"][0], rows["residual preload theta_r [pi rad]"][0]
-    params, config = ja.Params(), ja.Config(system="rigid", t_end=5.0)
-    ind = ja.compute_indices(ja.simulate(params, ja.Design(k, th * math.pi), config), params)
+    config = ja.Config(system="rigid", t_end=SETTINGS.t_end)
+    ind = ja.compute_indices(ja.simulate(PARAMS, ja.Design(k, th * math.pi), config), PARAMS)
     assert rows["latch_time [s]"][1] == pytest.approx(float(ind.latch_time), abs=2 * config.dt)
     # With the calibrated latch (free play) a rigid run rattles in the play after latching, and the impacts
-    # amplify round-off: the same design in two compiled programs differs by 2.0 % in the impulse sum (measured);
-    # F_max of the clearance joints is a chaotic impact peak (5.7 % apart here, measured).
+    # amplify round-off: the same design in two compiled programs differs by up to 2.0 % in the impulse sum
+    # (measured on the quick preview); F_max of the clearance joints is a chaotic impact peak (5.7 % there).
     assert rows["impulse_sum [N s]"][1] == pytest.approx(float(ind.impulse_sum), rel=5e-2)
     assert rows["max_contact_force [N]"][1] == pytest.approx(float(ind.max_contact_force), rel=0.1)
-    assert 1.5 - 1e-9 <= rows["latch_time [s]"][0] <= 2.5 + 1e-9        # the surrogate's choice is feasible
+    lo, hi = OPT.latch_range
+    assert lo - 1e-9 <= rows["latch_time [s]"][0] <= hi + 1e-9        # the surrogate's choice is feasible
 
 
-def test_a_rerun_reuses_every_stage(study, capsys):
+def test_the_held_out_and_refinement_stages_ran(study):
+    rec = json.loads((study / "reproduce.json").read_text())
+    assert {"fresh_flexible", "fresh_rigid"} <= set(rec["stages"])
+    errors = json.loads((study / "surrogate_errors.json").read_text())
+    for system in ("flexible", "rigid"):
+        assert len(errors[system]["Sobol"]["latch_time"]) == SETTINGS.n_fresh
+        summary = json.loads((study / "optimize" / system / "optimization.json").read_text())
+        assert summary["rounds_used"] == 2 and not summary["converged"]  # the tolerance is unreachable
+        r1, r2 = summary["rounds"]
+        assert r2["training_designs"] > r1["training_designs"]  # round 1's verified designs joined the fit
+
+
+def test_a_rerun_reuses_every_stage(study):
     before = (study / "report.md").read_text()
-    assert main(["reproduce", "--quick", "--out", str(study), "--quiet", "--compile-cache", "off"]) == 0
+    Study(study, SETTINGS, PARAMS, progress=False).run()
     rec = json.loads((study / "reproduce.json").read_text())
     ran = [s for s in STAGES if s in rec["stages"]]
     assert ran and all(rec["stages"][s]["reused"] for s in ran)
     assert (study / "report.md").read_text() == before
-    assert "report written" in capsys.readouterr().out
+    # The stored optimization is data: the archive loads back (no pickle anywhere in the folder).
+    assert not list(study.rglob("*.pkl"))
+    assert Study.open(study, progress=False).optimization("rigid").system == "rigid"
 
 
 def test_one_experiment_script_runs_alone_on_the_stored_stages(study):
+    """The script opens the folder's study with its own settings (no --quick needed)."""
     proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "fig10_rigid_surfaces.py"), "--out", str(study),
-                           "--quick", "--quiet"], capture_output=True, text=True, timeout=300)
+                           "--quiet"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "fig10_rigid_surfaces.png" in proc.stdout
 
@@ -105,6 +135,30 @@ def test_one_experiment_script_runs_alone_on_the_stored_stages(study):
 def test_other_settings_in_the_same_folder_are_refused(study, capsys):
     assert main(["reproduce", "--out", str(study), "--quiet"]) == 2
     assert "other settings" in capsys.readouterr().err
+    assert main(["reproduce", "--quick", "--out", str(study), "--quiet"]) == 2
+
+
+def test_a_damaged_optimization_archive_is_recomputed_with_a_warning(study, tmp_path):
+    """A stored optimization that cannot be trusted is computed again (one log line), never loaded."""
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(study, copy)
+    archive = copy / "optimize" / "rigid" / "optimization_state.npz"
+    archive.write_bytes(archive.read_bytes()[:100])
+    lines = []
+    opt = Study(copy, SETTINGS, PARAMS, progress=False, log=lines.append).optimization("rigid")
+    assert any("optimize_rigid: stored result unreadable" in x and "optimization_state.npz" in x for x in lines)
+    assert opt.system == "rigid" and opt.rounds
+
+
+@pytest.mark.slow
+def test_quick_preview_runs_end_to_end(tmp_path, capsys):
+    """The README's first command: `jaxarray reproduce --quick` (several minutes on 2 cores)."""
+    out = tmp_path / "quick"
+    assert main(["reproduce", "--quick", "--out", str(out), "--quiet", "--compile-cache", "off"]) == 0
+    assert "report written" in capsys.readouterr().out
+    assert len(json.loads((out / "findings.json").read_text())) == 8
 
 
 @pytest.mark.parametrize("args, message", [

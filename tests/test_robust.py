@@ -13,33 +13,29 @@ import math
 
 import numpy as np
 import pytest
+from helpers import ISHIGAMI_FIRST_ORDER, ISHIGAMI_TOTAL, ishigami
 
 import jaxarray as ja
 from jaxarray.params_file import load_params
 from jaxarray.results import INDEX_NAMES
-from jaxarray.robust import (
-    RobustSettings,
-    convergence,
-    robust_indices,
-    robust_optimize,
-    robust_report,
-    statistics,
-)
 from jaxarray.uncertainty import (
-    ISHIGAMI_FIRST_ORDER,
-    ISHIGAMI_TOTAL,
     UNCERTAIN_NAMES,
     Normal,
     Relative,
+    RobustSettings,
     SpecError,
     UncertaintySpec,
     Uniform,
     apply_samples,
+    convergence,
     first_order_indices,
-    ishigami,
     load_spec,
+    robust_indices,
+    robust_optimize,
+    robust_report,
     saltelli_indices,
     sample,
+    statistics,
     unit_samples,
 )
 

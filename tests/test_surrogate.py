@@ -1,5 +1,6 @@
 """RBF surrogates (jaxarray.surrogate): interpolation, linear tail, convergence, Rippa's LOO, gradients."""
 
+import csv
 from pathlib import Path
 
 import jax
@@ -10,7 +11,7 @@ import pytest
 import jaxarray  # noqa: F401  (enables float64)
 from jaxarray.surrogate import fit_rbf, loo_residuals, relative_errors
 
-SWEEP = Path(__file__).resolve().parents[1] / "experiments/output/findings/main_rigid/results.npz"
+SWEEP_CSV = Path(__file__).resolve().parents[1] / "docs/study/sweeps/rigid/indices.csv"
 
 
 def _grid(m: int, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
@@ -118,17 +119,19 @@ def test_too_few_points_raise():
         fit_rbf(x, y, name="stabilization_time")
 
 
-def test_stored_rigid_sweep_latch_time():
-    if not SWEEP.exists():
-        pytest.skip(f"no stored sweep at {SWEEP}")
-    from jaxarray.results import load_sweep
-    from jaxarray.surrogate import design_inputs, fit_indices
+def test_committed_rigid_sweep_latch_time():
+    """The study's 5 x 5 rigid sweep (``docs/study/sweeps/rigid/indices.csv``, committed with the study):
+    the latch-time surrogate's leave-one-out and training errors."""
+    from jaxarray.design import design_to_x
 
-    result = load_sweep(SWEEP)
-    s = fit_indices(result, names=("latch_time",))["latch_time"]
-    y = result.indices["latch_time"]
+    with open(SWEEP_CSV) as fh:
+        rows = list(csv.DictReader(fh))
+    x = design_to_x(np.array([float(r["stiffness [N m/rad]"]) for r in rows]),
+                    np.array([float(r["residual_preload [rad]"]) for r in rows]))
+    y = np.array([float(r["latch_time [s]"]) for r in rows])
+    s = fit_rbf(x, y, name="latch_time")
     loo = np.abs(np.asarray(s.loo_errors)) / np.abs(y)
-    # Measured: LOO median relative error 0.14 % (max 1.3 %) on the 5x5 rigid grid; chosen width 1.5,
-    # regularization 1e-10, so the fit smooths slightly: training-point relative error <= 1.5e-4.
-    assert np.median(loo) < 0.05
-    assert np.max(relative_errors(s, design_inputs(result), y)) < 1e-3
+    # Measured (calibrated defaults): LOO median relative error 0.16 % (max 1.7 %); chosen width 1.5,
+    # regularization 1e-8, so the fit smooths slightly: training-point relative error 3.8e-4.
+    assert np.median(loo) < 5e-3 and np.max(loo) < 5e-2
+    assert np.max(relative_errors(s, x, y)) < 1.2e-3

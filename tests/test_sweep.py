@@ -33,7 +33,8 @@ import pytest
 import jaxarray as ja
 from jaxarray.cli import main
 from jaxarray.design import design_grid
-from jaxarray.results import INDEX_NAMES, load_sweep
+from jaxarray.indices import INDEX_NAMES
+from jaxarray.results import load_sweep
 from jaxarray.sweeps import SweepMismatchError, batched_fields, expand, sweep
 
 ROOT = Path(__file__).parent.parent
@@ -61,9 +62,10 @@ _WORKER = textwrap.dedent("""
     params = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2)
     designs = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))
     out = {}
+    t_end = float(sys.argv[5]) if len(sys.argv) > 5 else 1.2
     for system in sys.argv[3].split(","):
         for joints in sys.argv[4].split(","):
-            config = ja.Config(system=system, joints=joints, t_end=1.2)
+            config = ja.Config(system=system, joints=joints, t_end=t_end)
             r = sweep(params, designs, config, chunk_size=4, progress=False)
             assert r.meta["n_devices"] == 2
             for k, v in r.indices.items():
@@ -182,6 +184,19 @@ def test_clearance_sweep_on_two_devices_matches_one(two_devices, rigid_sweep, sy
     two = {name: res[f"{system}_clearance_{name}"] for name in INDEX_NAMES}
     _assert_indices(two, one.indices, "clearance")
     np.testing.assert_array_equal(res[f"{system}_clearance_status"], one.status)
+
+
+def test_a_short_flexible_sweep_on_two_devices_finishes(tmp_path):
+    """The cheap default guard against the batched-LAPACK deadlock on several host devices (seen with the
+    flexible system; README, Sweeps): 4 flexible clearance designs over 2 devices, 0.05 s, in a subprocess
+    that must finish within the timeout. The full comparison with one device is the -m slow case above."""
+    path = tmp_path / "two.npz"
+    proc = subprocess.run([sys.executable, "-c", _WORKER, str(path), _cache_dir(), "flexible", "clearance", "0.05"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with np.load(path) as data:
+        assert np.all(data["flexible_clearance_status"] & 1 == 0)  # no design failed
+        assert np.all(np.isfinite(data["flexible_clearance_max_contact_force"]))
 
 
 @pytest.mark.parametrize("joints", ["clearance", "ideal"])

@@ -10,7 +10,7 @@ import pytest
 
 import jaxarray as ja
 from jaxarray.params_file import load_params
-from jaxarray.simulate import _simulate
+from jaxarray.simulate import simulate_unchecked
 
 DESIGN = ja.Design(0.3, 1.5 * math.pi)
 SHORT = ja.Config(system="rigid", joints="ideal", t_end=0.5, dt=2e-5)
@@ -26,7 +26,7 @@ def test_initial_configuration_matches_model_geometry():
     for system in ("rigid", "flexible"):
         sys_ = ja.ArraySystem(ja.Config(system=system))
         q = sys_.initial_coords(ja.Params())
-        frames = sys_._hinge_frames(q, ja.Params())
+        frames = sys_.hinge_frames(q, ja.Params())
         np.testing.assert_allclose(frames[0][0], [0.5, 0.5], atol=1e-15)
         np.testing.assert_allclose(frames[0][2], [0.5, 0.5], atol=1e-15)
         np.testing.assert_allclose(frames[1][2], [0.5, -0.5], atol=1e-15)
@@ -37,7 +37,7 @@ def test_initial_configuration_matches_model_geometry():
 def test_zero_clearance_limit_reaches_ideal_joint(rigid_ideal):
     """Frictionless clearance joints: max |theta_clearance - theta_ideal| shrinks in proportion to c."""
     clearances = jnp.array([5e-5, 5e-6, 5e-7])
-    run = jax.vmap(lambda c: _simulate(ja.Params().replace(bearing_radius=0.01 + c, friction=0.0), DESIGN,
+    run = jax.vmap(lambda c: simulate_unchecked(ja.Params().replace(bearing_radius=0.01 + c, friction=0.0), DESIGN,
                                        SHORT.replace(joints="clearance")))
     r = run(clearances)
     assert not np.any(np.asarray(r.failed))
@@ -50,14 +50,14 @@ def test_zero_clearance_limit_reaches_ideal_joint(rigid_ideal):
 def test_stiff_flexible_panel_reproduces_rigid_panel(rigid_ideal):
     """E x 1e3: the ANCF panels' hinge and chord angles follow the rigid panels' (error ~ 1/E)."""
     moduli = jnp.array([4e9, 4e12])
-    run = jax.vmap(lambda e: _simulate(ja.Params().replace(panel_modulus=e), DESIGN,
+    run = jax.vmap(lambda e: simulate_unchecked(ja.Params().replace(panel_modulus=e), DESIGN,
                                        SHORT.replace(system="flexible")))
     r = run(moduli)
     assert not np.any(np.asarray(r.failed))
     err_theta = np.max(np.abs(np.asarray(r.theta) - np.asarray(rigid_ideal.theta)[None]), axis=(1, 2))
     err_psi = np.max(np.abs(np.asarray(r.psi) - np.asarray(rigid_ideal.psi)[None]), axis=(1, 2))
     scale = np.max(np.abs(np.asarray(rigid_ideal.theta)))
-    assert err_theta[1] < 1e-3 * scale and err_psi[1] < 1e-3 * scale, (err_theta, err_psi, scale)
+    assert err_theta[1] < 2e-5 and err_psi[1] < 2e-5, (err_theta, err_psi, scale)  # measured 4.1e-6 rad
     assert err_theta[1] < 0.01 * err_theta[0]
 
 
@@ -68,7 +68,7 @@ def deployments():
     config = ja.Config(system="rigid", joints="ideal", t_end=5.0, dt=1e-4, output_interval=1e-4)
     k_c = jnp.array([50.0, 500.0, 5000.0])
     design = ja.Design(0.5, 2.5 * math.pi)
-    r = jax.vmap(lambda k: _simulate(load_params("model")[0].replace(ccl_stiffness=k), design, config))(k_c)
+    r = jax.vmap(lambda k: simulate_unchecked(load_params("model")[0].replace(ccl_stiffness=k), design, config))(k_c)
     return r, k_c, design
 
 

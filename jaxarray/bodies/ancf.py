@@ -28,7 +28,7 @@ def _gauss01(n: int) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (x + 1.0), 0.5 * w
 
 
-def _shape(xi, l):
+def shape_functions(xi: Array, l: Array) -> tuple[Array, Array, Array]:
     """Shape functions and their first and second xi-derivatives, each ``(len(xi), 4)``."""
     s = jnp.stack([1 - 3 * xi**2 + 2 * xi**3, l * (xi - 2 * xi**2 + xi**3),
                    3 * xi**2 - 2 * xi**3, l * (xi**3 - xi**2)], -1)
@@ -41,7 +41,7 @@ def _shape(xi, l):
 def element_mass_matrix(rho_a, l) -> Float[Array, "8 8"]:
     """``rho A int_0^l S^T S dx`` for one element (exact with 4 Gauss points)."""
     xi, w = _gauss01(4)
-    s, _, _ = _shape(jnp.asarray(xi), l)
+    s, _, _ = shape_functions(jnp.asarray(xi), l)
     m4 = jnp.einsum("g,gi,gj->ij", jnp.asarray(w), s, s) * rho_a * l
     return jnp.kron(m4, jnp.eye(2))
 
@@ -49,7 +49,7 @@ def element_mass_matrix(rho_a, l) -> Float[Array, "8 8"]:
 def element_strains(e: Float[Array, " 8"], l, n_gauss: int) -> tuple[Array, Array]:
     """Axial Green strain and curvature [1/m] at the element's Gauss points."""
     xi, _ = _gauss01(n_gauss)
-    _, ds, dds = _shape(jnp.asarray(xi), l)
+    _, ds, dds = shape_functions(jnp.asarray(xi), l)
     nodes = e.reshape(4, 2)
     rx = ds @ nodes / l
     rxx = dds @ nodes / l**2

@@ -71,6 +71,8 @@ from evosax.core.fitness_shaping import identity_fitness_shaping_fn
 from evosax.types import Fitness, Population, Solution
 from flax import struct
 
+from .bounds import flat_bound
+
 __all__ = [
     "ASA",
     "ASAResult",
@@ -262,23 +264,13 @@ class ASA(DistributionBasedAlgorithm):
             metrics_fn: evosax metrics function.
         """
         super().__init__(population_size, solution, fitness_shaping_fn, metrics_fn)
-        self.lower = self._flat_bound(lower)
-        self.upper = self._flat_bound(upper)
+        dtype = self.solution_flat.dtype if jnp.issubdtype(self.solution_flat.dtype, jnp.floating) else float
+        self.lower = flat_bound(lower, self.num_dims, dtype)
+        self.upper = flat_bound(upper, self.num_dims, dtype)
         if not np.all(np.asarray(self.lower) <= np.asarray(self.upper)):
             raise ValueError("ASA needs lower <= upper in every dimension")
         if not (np.all(np.isfinite(np.asarray(self.lower))) and np.all(np.isfinite(np.asarray(self.upper)))):
             raise ValueError("ASA needs finite bounds")
-
-    def _flat_bound(self, bound: Solution | float) -> np.ndarray:
-        """Bounds as a flat NumPy array (concrete, so the strategy also builds inside a traced function)."""
-        dtype = self.solution_flat.dtype if jnp.issubdtype(self.solution_flat.dtype, jnp.floating) else float
-        leaves = jax.tree.leaves(bound)
-        flat = np.concatenate([np.ravel(np.asarray(leaf, dtype=dtype)) for leaf in leaves]) if leaves else None
-        if flat is not None and flat.size == 1 and self.num_dims != 1:
-            flat = np.full((self.num_dims,), flat[0], dtype=dtype)
-        if flat is None or flat.size != self.num_dims:
-            raise ValueError(f"bound must be a scalar or have {self.num_dims} entries like the solution")
-        return flat
 
     @property
     def _default_params(self) -> Params:
@@ -364,45 +356,22 @@ class ASA(DistributionBasedAlgorithm):
         d, p = self.num_dims, self.population_size
         dtype = self.lower.dtype
         eps = _eps(dtype)
-        inf = jnp.asarray(jnp.inf, dtype)
         c = _temperature_scale(params, d)
         c_cost = c * params.cost_parameter_scale_ratio
 
-        fitness = jnp.where(jnp.isnan(fitness), inf, fitness).astype(dtype)
+        fitness = jnp.where(jnp.isnan(fitness), jnp.inf, fitness).astype(dtype)
         is_probe, coord = self._probe_rows(state)
         generated = ~is_probe
-        gen_fitness = jnp.where(generated, fitness, inf)
-
+        gen_fitness = jnp.where(generated, fitness, jnp.inf)
         # Best point in shaped-fitness units (the base class keeps the raw one).
-        best_solution_shaped, best_fitness_shaped = update_best_solution_and_fitness(
+        best_x, best_f = update_best_solution_and_fitness(
             population, fitness, state.best_solution_shaped, state.best_fitness_shaped
         )
-
-        # Initial cost temperature: mean |cost| of the first population (ASA's Number_Cost_Samples estimate).
-        finite = generated & jnp.isfinite(fitness)
-        num_finite = jnp.sum(finite)
-        mean_abs = jnp.sum(jnp.where(finite, jnp.abs(fitness), 0.0)) / jnp.maximum(num_finite, 1)
-        sampled_t0 = jnp.where((num_finite > 0) & (mean_abs > eps), mean_abs, _FALLBACK_COST_TEMPERATURE)
-        t0_cost = jnp.where(jnp.isnan(state.cost_temperature_init), sampled_t0, state.cost_temperature_init)
+        t0_cost = jnp.where(jnp.isnan(state.cost_temperature_init), _initial_cost_temperature(fitness, generated, eps),
+                            state.cost_temperature_init)
         t_cost = _schedule(t0_cost, c_cost, state.cost_annealing_time, d)
-
-        # Metropolis over the generated candidates, best first (ASA_PARALLEL order).
-        order = jnp.argsort(gen_fitness)
-        u = jax.random.uniform(key, (p,), dtype=dtype)
-
-        def metropolis(carry: tuple[jax.Array, jax.Array, jax.Array], j: jax.Array):
-            x, fx, n_acc = carry
-            fj = fitness[j]
-            delta = (fj - fx) / (t_cost + eps)
-            prob = jnp.exp(-jnp.maximum(delta, 0.0))
-            accept = generated[j] & (fj < inf) & (u[j] <= prob)
-            x = jnp.where(accept, population[j], x)
-            fx = jnp.where(accept, fj, fx)
-            return (x, fx, n_acc + accept.astype(jnp.int32)), None
-
-        (mean, current_fitness, n_acc), _ = jax.lax.scan(
-            metropolis, (state.mean, state.fitness, jnp.zeros((), jnp.int32)), order
-        )
+        mean, current_fitness, n_acc = _metropolis(key, population, fitness, generated, state.mean, state.fitness,
+                                                   t_cost, eps)
         n_gen = jnp.sum(generated).astype(jnp.int32)
 
         k = state.parameter_annealing_time + n_gen  # every generated state advances every k_i
@@ -413,65 +382,32 @@ class ASA(DistributionBasedAlgorithm):
         recent_gen = jnp.where(improved, 0, state.recent_num_generated + n_gen)
         recent_acc = jnp.where(improved, 0, state.recent_num_accepted + n_acc)
 
-        # Finite-difference sensitivities from the probe rows of this population.
-        step = state.probe_step[coord]
-        slope = (fitness - state.probe_base_fitness) / jnp.where(step != 0, step, 1.0)
-        slope = jnp.where(jnp.isfinite(slope), slope, 0.0)
-        tangents = state.tangents.at[jnp.where(is_probe, coord, d)].set(slope, mode="drop")
-        probing = state.probe_index >= 0
-        probe_complete = probing & (state.probe_index + p >= d)
-        probe_index = jnp.where(probing & ~probe_complete, state.probe_index + p, -1)
-
-        # Re-annealing triggers (asa.c periodic section), checked when no re-annealing is in progress.
-        mod_a = jnp.asarray(params.acceptance_frequency_modulus, jnp.int32)
-        mod_g = jnp.asarray(params.generated_frequency_modulus, jnp.int32)
-        safe_a, safe_g = jnp.maximum(mod_a, 1), jnp.maximum(mod_g, 1)
-        crossed_a = (mod_a > 0) & (num_accepted // safe_a > state.num_accepted // safe_a)
-        crossed_g = (mod_g > 0) & (num_generated // safe_g > state.num_generated // safe_g)
-        low_ratio = (recent_acc + 1) / (recent_gen + 1) < params.accepted_to_generated_ratio
-        trigger = (crossed_a | crossed_g | low_ratio) & ~probing
+        tangents, probe_index, probing, probe_complete = _probe_sensitivities(state, fitness, is_probe, coord, p)
+        trigger, low_ratio = _reanneal_trigger(params, state, num_accepted, num_generated, recent_acc, recent_gen,
+                                               probing)
         recent_gen = jnp.where(trigger & low_ratio, 0, recent_gen)
         recent_acc = jnp.where(trigger & low_ratio, 0, recent_acc)
 
+        # A trigger starts a finite-difference probe of the best point (or re-anneals at once without one).
         start_probe = trigger & params.reanneal_parameters
         fd_step = params.delta_x * (self.upper - self.lower)
-        fd_step = jnp.where(best_solution_shaped + fd_step > self.upper, -fd_step, fd_step)
+        fd_step = jnp.where(best_x + fd_step > self.upper, -fd_step, fd_step)
         probe_index = jnp.where(start_probe, 0, probe_index)
-        probe_base = jnp.where(start_probe, best_solution_shaped, state.probe_base)
-        probe_base_fitness = jnp.where(start_probe, best_fitness_shaped, state.probe_base_fitness)
+        probe_base = jnp.where(start_probe, best_x, state.probe_base)
+        probe_base_fitness = jnp.where(start_probe, best_f, state.probe_base_fitness)
         probe_step = jnp.where(start_probe, fd_step, state.probe_step)
         reanneal = probe_complete | (trigger & ~params.reanneal_parameters)
 
-        # Re-anneal parameter temperatures: T_i' = T_i s_max / s_i, k_i' = (ln(T_0i / T_i') / c)^D.
         t0 = state.parameter_temperature_init
-        t_now = _schedule(t0, c, k, d)
-        sens = jnp.abs(tangents)
-        ok = probe_complete & (sens >= eps)
-        t_new = t_now * jnp.max(sens) / jnp.where(ok, sens, 1.0)
-        log_ratio = jnp.abs(jnp.log((eps + t0) / (eps + t_new)))
-        k_new = jnp.where(t_new < t0, jnp.floor(eps + jnp.power(log_ratio / c, d)), 1.0)
-        k = jnp.where(ok, k_new, k)
-
-        # Re-anneal the cost temperature (asa.c reanneal(), Reanneal_Cost = 1).
-        cost_best, cost_last = best_fitness_shaped, current_fitness
-        t_cost_now = _schedule(t0_cost, c_cost, k_cost, d)
-        scale = jnp.maximum(jnp.maximum(jnp.abs(cost_last), jnp.abs(cost_best)), jnp.abs(cost_best - cost_last))
-        t0_cost_new = jnp.minimum(t0_cost, jnp.maximum(eps, scale))
-        target = jnp.minimum(jnp.maximum(eps, jnp.maximum(jnp.abs(cost_last - cost_best), t_cost_now)), t0_cost_new)
-        k_cost_new = jnp.where(
-            t_cost_now > target,
-            jnp.floor(eps + jnp.power(jnp.abs(jnp.log((eps + t0_cost_new) / target)) / c_cost, d)),
-            jnp.floor(eps + jnp.power(jnp.abs(jnp.log((eps + t0_cost_new) / (eps + t_cost_now))) / c_cost, d)),
-        )
-        do_cost = reanneal & params.reanneal_cost & jnp.isfinite(cost_best) & jnp.isfinite(cost_last)
-        t0_cost = jnp.where(do_cost, t0_cost_new, t0_cost)
-        k_cost = jnp.where(do_cost, k_cost_new, k_cost)
+        k = _reannealed_parameter_times(t0, c, k, d, tangents, probe_complete, eps)
+        do_cost = reanneal & params.reanneal_cost & jnp.isfinite(best_f) & jnp.isfinite(current_fitness)
+        t0_cost, k_cost = _reannealed_cost(t0_cost, c_cost, k_cost, d, best_f, current_fitness, do_cost, eps)
 
         return state.replace(
             mean=mean,
             fitness=current_fitness,
-            best_solution_shaped=best_solution_shaped,
-            best_fitness_shaped=best_fitness_shaped,
+            best_solution_shaped=best_x,
+            best_fitness_shaped=best_f,
             parameter_temperature=_schedule(t0, c, k, d),
             parameter_annealing_time=k,
             cost_temperature_init=t0_cost,
@@ -488,6 +424,92 @@ class ASA(DistributionBasedAlgorithm):
             probe_base_fitness=probe_base_fitness,
             probe_step=probe_step,
         )
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The operators of one tell (asa.c's sections, as functions)
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _initial_cost_temperature(fitness: jax.Array, generated: jax.Array, eps: jax.Array) -> jax.Array:
+    """Mean |cost| of the first population's generated states (ASA's Number_Cost_Samples estimate)."""
+    finite = generated & jnp.isfinite(fitness)
+    num_finite = jnp.sum(finite)
+    mean_abs = jnp.sum(jnp.where(finite, jnp.abs(fitness), 0.0)) / jnp.maximum(num_finite, 1)
+    return jnp.where((num_finite > 0) & (mean_abs > eps), mean_abs, _FALLBACK_COST_TEMPERATURE)
+
+
+def _metropolis(key: jax.Array, population: jax.Array, fitness: jax.Array, generated: jax.Array, x: jax.Array,
+                fx: jax.Array, t_cost: jax.Array, eps: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Metropolis acceptance over the generated candidates, best first (ASA_PARALLEL order): the current
+    state, its cost and the number accepted."""
+    order = jnp.argsort(jnp.where(generated, fitness, jnp.inf))
+    u = jax.random.uniform(key, fitness.shape, dtype=fitness.dtype)
+
+    def step(carry: tuple[jax.Array, jax.Array, jax.Array], j: jax.Array):
+        x, fx, n_acc = carry
+        fj = fitness[j]
+        prob = jnp.exp(-jnp.maximum((fj - fx) / (t_cost + eps), 0.0))
+        accept = generated[j] & (fj < jnp.inf) & (u[j] <= prob)
+        return (jnp.where(accept, population[j], x), jnp.where(accept, fj, fx), n_acc + accept.astype(jnp.int32)), None
+
+    (x, fx, n_acc), _ = jax.lax.scan(step, (x, fx, jnp.zeros((), jnp.int32)), order)
+    return x, fx, n_acc
+
+
+def _probe_sensitivities(state: State, fitness: jax.Array, is_probe: jax.Array, coord: jax.Array, p: int
+                         ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """Finite-difference cost sensitivities from this population's probe rows: (tangents, next probe index
+    (-1: none), probing, probe complete)."""
+    d = state.tangents.shape[0]
+    step = state.probe_step[coord]
+    slope = (fitness - state.probe_base_fitness) / jnp.where(step != 0, step, 1.0)
+    slope = jnp.where(jnp.isfinite(slope), slope, 0.0)
+    tangents = state.tangents.at[jnp.where(is_probe, coord, d)].set(slope, mode="drop")
+    probing = state.probe_index >= 0
+    complete = probing & (state.probe_index + p >= d)
+    return tangents, jnp.where(probing & ~complete, state.probe_index + p, -1), probing, complete
+
+
+def _reanneal_trigger(params: Params, state: State, num_accepted: jax.Array, num_generated: jax.Array,
+                      recent_acc: jax.Array, recent_gen: jax.Array, probing: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Re-annealing triggers (asa.c periodic section), checked when no re-annealing is in progress:
+    (trigger, whether the low acceptance ratio was among its causes)."""
+    mod_a = jnp.asarray(params.acceptance_frequency_modulus, jnp.int32)
+    mod_g = jnp.asarray(params.generated_frequency_modulus, jnp.int32)
+    safe_a, safe_g = jnp.maximum(mod_a, 1), jnp.maximum(mod_g, 1)
+    crossed_a = (mod_a > 0) & (num_accepted // safe_a > state.num_accepted // safe_a)
+    crossed_g = (mod_g > 0) & (num_generated // safe_g > state.num_generated // safe_g)
+    low_ratio = (recent_acc + 1) / (recent_gen + 1) < params.accepted_to_generated_ratio
+    return (crossed_a | crossed_g | low_ratio) & ~probing, low_ratio
+
+
+def _reannealed_parameter_times(t0: jax.Array, c: jax.Array, k: jax.Array, d: int, tangents: jax.Array,
+                                complete: jax.Array, eps: jax.Array) -> jax.Array:
+    """Re-annealed parameter annealing times after a complete probe: T_i' = T_i s_max / s_i,
+    k_i' = (ln(T_0i / T_i') / c)^D (Ingber 1989); unchanged otherwise."""
+    t_now = _schedule(t0, c, k, d)
+    sens = jnp.abs(tangents)
+    ok = complete & (sens >= eps)
+    t_new = t_now * jnp.max(sens) / jnp.where(ok, sens, 1.0)
+    log_ratio = jnp.abs(jnp.log((eps + t0) / (eps + t_new)))
+    k_new = jnp.where(t_new < t0, jnp.floor(eps + jnp.power(log_ratio / c, d)), 1.0)
+    return jnp.where(ok, k_new, k)
+
+
+def _reannealed_cost(t0_cost: jax.Array, c_cost: jax.Array, k_cost: jax.Array, d: int, cost_best: jax.Array,
+                     cost_last: jax.Array, do: jax.Array, eps: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Re-annealed cost temperature (asa.c reanneal(), Reanneal_Cost = 1): (T_0, k) of the cost schedule."""
+    t_cost_now = _schedule(t0_cost, c_cost, k_cost, d)
+    scale = jnp.maximum(jnp.maximum(jnp.abs(cost_last), jnp.abs(cost_best)), jnp.abs(cost_best - cost_last))
+    t0_new = jnp.minimum(t0_cost, jnp.maximum(eps, scale))
+    target = jnp.minimum(jnp.maximum(eps, jnp.maximum(jnp.abs(cost_last - cost_best), t_cost_now)), t0_new)
+    k_new = jnp.where(
+        t_cost_now > target,
+        jnp.floor(eps + jnp.power(jnp.abs(jnp.log((eps + t0_new) / target)) / c_cost, d)),
+        jnp.floor(eps + jnp.power(jnp.abs(jnp.log((eps + t0_new) / (eps + t_cost_now))) / c_cost, d)),
+    )
+    return jnp.where(do, t0_new, t0_cost), jnp.where(do, k_new, k_cost)
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -46,7 +46,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..design import LATCH_RANGE, distance_between, x_to_design
-from ..results import INDEX_NAMES, SweepResult
+from ..indices import INDEX_NAMES
+from ..results import SweepResult
 from ..surrogate import RBFSurrogate, design_inputs, fit_rbf
 from .asa import asa_minimize
 from .nsga2 import nsga2_minimize
@@ -124,6 +125,14 @@ class HierarchicalSettings:
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> HierarchicalSettings:
+        """The settings :meth:`as_dict` wrote (lists back to tuples; unknown keys refused)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        if unknown := set(data) - names:
+            raise ValueError(f"unknown optimization settings {sorted(unknown)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
 
 
 @dataclasses.dataclass
@@ -468,17 +477,15 @@ def _choices(front: ParetoFront, surrogates: dict[str, RBFSurrogate], settings: 
 Simulator = Callable[[np.ndarray, int], tuple[dict[str, np.ndarray], np.ndarray]]
 
 
-def sweep_simulator(result: SweepResult, out: str | Path | None, progress: bool = True) -> Simulator:
+def verification_simulator(result: SweepResult, out: str | Path | None, progress: bool = True) -> Simulator:
     """Simulate designs x (v, 2) = (K, theta_r/pi) with the sweep's params and config; round r's runs are
     stored in ``out/round_r`` (resumable) when ``out`` is given. Returns (indices, status)."""
-    from ..sweeps import sweep
+    from ..sweeps import sweep_indices
 
     def simulate(x: np.ndarray, number: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        design = x_to_design(x)
         where = None if out is None else Path(out) / f"round_{number}"
-        r = sweep(result.params, design, result.config, out=where, resume=True, series=False,
-                  chunk_size=len(x), progress=progress)
-        return {k: np.asarray(r.indices[k], float) for k in INDEX_NAMES}, np.asarray(r.status, int)
+        return sweep_indices(result.params, x_to_design(x), result.config, out=where, chunk_size=len(x),
+                             progress=progress)
 
     return simulate
 
@@ -499,7 +506,7 @@ def optimize_design(result: SweepResult, settings: HierarchicalSettings | None =
     if np.any(upper <= lower):
         raise ValueError("the sweep must vary both K and theta_r to fit the design-space surrogates")
     if simulate is True:
-        simulate = sweep_simulator(result, verify_dir, progress)
+        simulate = verification_simulator(result, verify_dir, progress)
     elif simulate is False:
         simulate = None
     key = jax.random.PRNGKey(settings.seed)

@@ -45,6 +45,8 @@ from flax import struct
 from jax import lax
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
+from .bounds import flat_bound
+
 __all__ = [
     "NSGA2",
     "NSGA2Params",
@@ -439,13 +441,8 @@ class NSGA2(PopulationBasedAlgorithm):
             metrics_fn: ``(key, population, fitness, state, params) -> dict`` reported by ``tell``.
         """
         super().__init__(population_size, solution, metrics_fn=metrics_fn)
-        self._lower = self._flat_bound(lower)
-        self._upper = self._flat_bound(upper)
-
-    def _flat_bound(self, bound: Any) -> jax.Array:
-        if isinstance(bound, (int, float, np.ndarray, jax.Array)) and np.ndim(bound) <= 1:
-            return jnp.broadcast_to(jnp.asarray(bound, dtype=self.solution_flat.dtype), (self.num_dims,))
-        return self._ravel_solution(bound)
+        self._lower = jnp.asarray(flat_bound(lower, self.num_dims, self.solution_flat.dtype))
+        self._upper = jnp.asarray(flat_bound(upper, self.num_dims, self.solution_flat.dtype))
 
     @property
     def _default_params(self) -> Params:

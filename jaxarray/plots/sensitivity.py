@@ -1,5 +1,5 @@
-"""Figures of a sensitivity map: each smooth index's response surface over (K, theta_r) with arrows
-of its autodiff gradient (:func:`jaxarray.sensitivity.sensitivity_map`)."""
+"""Figure of a sensitivity map: each smooth index's response surface over (K [N m/rad], θ_r [π rad]) with
+arrows along its autodiff gradient (:func:`jaxarray.sensitivity.sensitivity_map`)."""
 
 from __future__ import annotations
 
@@ -8,20 +8,13 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .results import save_figure  # noqa: E402
-from .sensitivity import INDEX_NAMES, INDEX_UNITS, SensitivityMap  # noqa: E402
+from ..indices import INDEX_LABELS, INDEX_NAMES, index_label
+from ..sensitivity import SensitivityMap
+from ._style import K_LABEL, THETA_LABEL, new_figure, save_file
 
 __all__ = ["plot_sensitivity_map"]
-
-_LABELS = {"latch_time": "latch time", "stabilization_time": "stabilization time",
-           "max_contact_force": "max contact force", "impulse_sum": "impulse sum",
-           "max_lock_torque": "max lock torque"}
 
 
 def plot_sensitivity_map(smap: SensitivityMap, path: str | os.PathLike, names: Sequence[str] = INDEX_NAMES,
@@ -40,7 +33,8 @@ def plot_sensitivity_map(smap: SensitivityMap, path: str | os.PathLike, names: S
     n = len(names)
     cols = min(3, n)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.8 * rows), squeeze=False)
+    fig = new_figure((4.6 * cols, 3.8 * rows), layout=None)
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax, name in zip(axes.ravel(), names, strict=False):
         i = INDEX_NAMES.index(name)
         z = np.asarray(smap.values[..., i], float)
@@ -48,25 +42,21 @@ def plot_sensitivity_map(smap: SensitivityMap, path: str | os.PathLike, names: S
         g_t = np.asarray(smap.jacobian[..., i, 1], float) * math.pi  # per unit of theta_r / pi
         if np.isfinite(z).sum() >= 4 and min(z.shape) >= 2:
             cs = ax.contourf(kk, tt, np.ma.masked_invalid(z), levels=12, cmap="viridis")
-            fig.colorbar(cs, ax=ax, label=f"{_LABELS[name]} [{INDEX_UNITS[name]}]")
+            fig.colorbar(cs, ax=ax, label=index_label(name))
         else:
             sc = ax.scatter(kk, tt, c=z, cmap="viridis")
-            fig.colorbar(sc, ax=ax, label=f"{_LABELS[name]} [{INDEX_UNITS[name]}]")
+            fig.colorbar(sc, ax=ax, label=index_label(name))
         u, v = g_k * span_k, g_t * span_t  # index change across the whole box along each axis
         with np.errstate(invalid="ignore", divide="ignore"):
             norm = np.hypot(u, v)
             u, v = np.where(norm > 0, u / norm, 0.0), np.where(norm > 0, v / norm, 0.0)
         ax.quiver(kk, tt, u * span_k, v * span_t, angles="xy", scale_units="xy", scale=1 / 0.2,
                   color="white", edgecolor="black", linewidth=0.5, width=0.012)
-        ax.set_xlabel("spring stiffness K [N m/rad]")
-        ax.set_ylabel(r"residual preload $\theta_r$ [$\pi$ rad]")
-        ax.set_title(_LABELS[name])
+        ax.set_xlabel(K_LABEL)
+        ax.set_ylabel(THETA_LABEL)
+        ax.set_title(INDEX_LABELS[name])
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle(title or "smooth indices and their gradients (arrows: steepest ascent, box-normalized)")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    save_figure(fig, path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_file(fig, path, dpi=120)

@@ -1,5 +1,5 @@
 """Uncertain parameters: distributions over scalar :class:`~jaxarray.Params` fields, quasi-Monte Carlo
-sampling, a TOML spec format, and first-order Sobol sensitivity estimators.
+sampling and a TOML spec format.
 
 Distributions (frozen dataclasses, all in the parameter's own SI unit):
 
@@ -44,15 +44,6 @@ TOML spec (:func:`load_spec`, :func:`parse_spec`)::
     distribution = "uniform"
     relative = "5%"       # or 0.05 or "±5 %": +-5 % of center (default: the nominal value)
     # center = 4.0e9
-
-Sensitivity (:func:`first_order_indices`): the given-data correlation-ratio estimator of the
-first-order Sobol index S_i = Var(E[Y | X_i]) / Var(Y) (Pearson's correlation ratio; Plischke,
-Borgonovo & Smith, "Global sensitivity measures from given data", Eur. J. Oper. Res. 226, 2013),
-from equal-count bins of X_i (raw for Sobol samples, with Kelley's epsilon-squared bias correction for
-LHS; see the function), so it reuses the QMC samples the statistics already simulated: no extra runs,
-where a Saltelli design would need n (d + 2) runs per design. :func:`saltelli_indices` gives the
-Saltelli (2010) first-order and Jansen (1999) total-effect estimators from a Saltelli design
-(n (d + 2) runs) for checks and functions that are cheap to evaluate.
 """
 
 from __future__ import annotations
@@ -62,24 +53,21 @@ import math
 import re
 import tomllib
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from os import PathLike
 from typing import Any, Literal
 
 import numpy as np
 
-from .params import InvalidParameterError, Params
+from ..params import InvalidParameterError, Params
 
 __all__ = ["Uniform", "Normal", "Relative", "Distribution", "UncertaintySpec", "SpecError", "MAX_SAMPLES",
-           "PHYSICAL_RANGE",
-           "OUTSIDE_TOLERANCE", "UNCERTAIN_NAMES", "sample", "unit_samples", "apply_samples", "load_spec",
-           "parse_spec", "nominal_value", "first_order_indices", "saltelli_indices", "ishigami",
-           "ISHIGAMI_FIRST_ORDER", "ISHIGAMI_TOTAL"]
+           "PHYSICAL_RANGE", "OUTSIDE_TOLERANCE", "UNCERTAIN_NAMES", "bind", "sample", "unit_samples",
+           "apply_samples", "load_spec", "parse_spec", "nominal_value"]
 
 #: Probability outside the physical range up to which a normal is truncated silently.
 OUTSIDE_TOLERANCE = 1.0e-6
 _U_EPS = 1.0e-12  # unit samples are kept in [eps, 1 - eps] so no inverse CDF returns a bound or inf
-
 
 #: Most uncertainty samples a spec may ask for.
 MAX_SAMPLES = 65536
@@ -132,7 +120,7 @@ class Uniform:
     low: float
     high: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _finite(self, "low", "high")
         if not self.low < self.high:
             raise SpecError(f"uniform: low = {self.low:g} must be < high = {self.high:g}")
@@ -165,7 +153,7 @@ class Normal:
     high: float = math.inf
     truncate: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _finite(self, "mean", "std")
         if not self.std >= 0:
             raise SpecError(f"normal: std = {self.std:g} must be >= 0")
@@ -215,7 +203,7 @@ class Relative:
     center: float | None = None
     truncate: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _finite(self, "fraction")
         if not self.fraction >= 0:
             raise SpecError(f"relative: fraction = {self.fraction:g} must be >= 0")
@@ -325,7 +313,7 @@ class UncertaintySpec:
     method: Literal["sobol", "lhs"] = "sobol"
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not self.parameters:
             raise SpecError("the uncertainty spec has no parameters")
         for name in self.parameters:
@@ -351,7 +339,7 @@ class UncertaintySpec:
         params = Params() if params is None else params
         return {name: bind(name, d, params) for name, d in self.parameters.items()}
 
-    def replace(self, **changes) -> "UncertaintySpec":
+    def replace(self, **changes: Any) -> UncertaintySpec:
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict[str, Any]:
@@ -516,93 +504,3 @@ def load_spec(path: str | PathLike, params: Params | None = None) -> Uncertainty
         return parse_spec(data, params)
     except SpecError as e:
         raise SpecError(f"{path}: {e}") from None
-
-
-# ---------------------------------------------------------------------------------------------------------
-# Sensitivity: first-order Sobol indices
-# ---------------------------------------------------------------------------------------------------------
-
-
-def first_order_indices(x: np.ndarray, y: np.ndarray, bins: int | None = None, *,
-                        bias_correction: bool = False) -> np.ndarray:
-    """First-order Sobol indices S_i (d,) of output ``y`` (n,) on inputs ``x`` (n, d) from given data:
-    the correlation ratio SS_between / SS_total of y over ``bins`` equal-count bins of x_i (default the
-    power of 2 nearest sqrt(n), at least 2). ``bias_correction`` applies Kelley's epsilon^2,
-    (SS_b - (M - 1) SS_w / (n - M)) / SS_t, which removes the (M - 1)/(n - 1) bias of the ratio for
-    independent (random or Latin hypercube) samples; with scrambled Sobol samples the points inside a
-    dyadic bin are stratified in the other inputs, the raw ratio has almost no bias and the correction
-    over-corrects (Ishigami, 20 seeds, n = 256: raw Sobol bias <= 0.017, corrected Sobol 0.06; LHS raw
-    0.056, corrected 0.009), so the default is off: use it for LHS. NaN rows of y are dropped; an input
-    with no spread gets 0; NaN if y has no spread or fewer than 4 rows remain."""
-    x = np.asarray(x, float)
-    y = np.asarray(y, float)
-    if x.ndim != 2 or y.shape != x.shape[:1]:
-        raise ValueError(f"need x (n, d) and y (n,); got {x.shape} and {y.shape}")
-    keep = np.isfinite(y)
-    x, y = x[keep], y[keep]
-    n, d = x.shape
-    out = np.full(d, np.nan)
-    if n < 4:
-        return out
-    ss_t = float(np.sum((y - y.mean()) ** 2))
-    if not ss_t > 0:
-        return out
-    m = int(bins) if bins is not None else 2 ** max(1, round(0.5 * math.log2(n)))
-    m = min(max(m, 2), n // 2)
-    for i in range(d):
-        if np.ptp(x[:, i]) == 0:
-            out[i] = 0.0
-            continue
-        order = np.argsort(x[:, i], kind="stable")
-        label = np.empty(n, int)
-        label[order] = (np.arange(n) * m) // n
-        counts = np.bincount(label, minlength=m)
-        means = np.bincount(label, weights=y, minlength=m) / counts
-        ss_b = float(np.sum(counts * (means - y.mean()) ** 2))
-        out[i] = (ss_b - (m - 1) * (ss_t - ss_b) / (n - m)) / ss_t if bias_correction else ss_b / ss_t
-    return out
-
-
-def saltelli_indices(func: Callable[[np.ndarray], np.ndarray], distributions: Mapping[str, Uniform | Normal],
-                     n: int, seed: int = 0) -> dict[str, np.ndarray]:
-    """First-order (Saltelli et al. 2010, eq. (b) of Table 2: S_i = mean(f(B) (f(A_B^i) - f(A))) / V) and
-    total-effect (Jansen 1999: T_i = mean((f(A) - f(A_B^i))^2) / (2 V)) Sobol indices of ``func`` ((m, d)
-    -> (m,)) from a Saltelli design of 2n scrambled-Sobol points (A, B) and d hybrids: n (d + 2) calls.
-    Returns {"first": (d,), "total": (d,)} (A. Saltelli et al., Comput. Phys. Commun. 181, 259-270, 2010)."""
-    dists = list(distributions.values())
-    d = len(dists)
-    u = unit_samples(2 * d, n, seed, "sobol")
-    to_x = lambda w: np.stack([dist.ppf(w[:, j]) for j, dist in enumerate(dists)], axis=1)  # noqa: E731
-    a, b = to_x(u[:, :d]), to_x(u[:, d:])
-    fa, fb = np.asarray(func(a), float), np.asarray(func(b), float)
-    var = np.var(np.concatenate([fa, fb]))
-    first, total = np.zeros(d), np.zeros(d)
-    for i in range(d):
-        ab = a.copy()
-        ab[:, i] = b[:, i]
-        fab = np.asarray(func(ab), float)
-        first[i] = np.mean(fb * (fab - fa)) / var
-        total[i] = 0.5 * np.mean((fa - fab) ** 2) / var
-    return {"first": first, "total": total}
-
-
-def ishigami(x: np.ndarray, a: float = 7.0, b: float = 0.1) -> np.ndarray:
-    """Ishigami function sin x1 + a sin^2 x2 + b x3^4 sin x1, x_i ~ U(-pi, pi) (Ishigami & Homma 1990)."""
-    x = np.asarray(x, float)
-    return np.sin(x[:, 0]) + a * np.sin(x[:, 1]) ** 2 + b * x[:, 2] ** 4 * np.sin(x[:, 0])
-
-
-def _ishigami_variances(a: float = 7.0, b: float = 0.1) -> tuple[float, float, float, float]:
-    """Analytic partial variances V_1, V_2, V_13 and V of :func:`ishigami` (Sobol' & Levitan 1999;
-    Saltelli et al., Global Sensitivity Analysis: The Primer, 2008, §4.6)."""
-    v1 = 0.5 * (1 + b * math.pi**4 / 5) ** 2
-    v2 = a**2 / 8
-    v13 = b**2 * math.pi**8 * (1 / 18 - 1 / 50)
-    return v1, v2, v13, v1 + v2 + v13
-
-
-_V1, _V2, _V13, _V = _ishigami_variances()
-#: Analytic first-order Sobol indices of the Ishigami function with a = 7, b = 0.1.
-ISHIGAMI_FIRST_ORDER: tuple[float, float, float] = (_V1 / _V, _V2 / _V, 0.0)
-#: Analytic total-effect Sobol indices of the Ishigami function with a = 7, b = 0.1.
-ISHIGAMI_TOTAL: tuple[float, float, float] = ((_V1 + _V13) / _V, _V2 / _V, _V13 / _V)

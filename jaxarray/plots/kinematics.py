@@ -1,9 +1,8 @@
-"""Figures of a run's motion: the deployment as an animated GIF and each journal's orbit in its bearing.
+"""Figures of a run's motion: the deployment as an animated GIF (x, y [m]) and each journal's orbit in
+its bearing (eccentricity [µm] coloured by time [s]).
 
 Both take a :class:`jaxarray.Result` (one run, with its generalized coordinates ``q``) and rebuild
-positions with :mod:`jaxarray.kinematics`. Like :mod:`jaxarray.plots`, figures are built on
-:class:`matplotlib.figure.Figure` with an Agg canvas, without pyplot, so nothing here changes the
-caller's backend or global figure state (safe inside a notebook).
+positions with :mod:`jaxarray.kinematics`.
 """
 
 from __future__ import annotations
@@ -13,24 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
-from .kinematics import body_outlines_series, journal_eccentricity_series
-from .params import Params
-from .results import save_figure
-from .simulate import Result
+from ..config import Config
+from ..kinematics import body_outlines_series, journal_eccentricity_series
+from ..params import Params
+from ..simulate import Result
+from ._style import TIME_LABEL, new_figure, save_file
 
 __all__ = ["frame_indices", "animate_deployment", "plot_journal_orbit"]
 
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
-
-
-def _new_figure(figsize: tuple[float, float]):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def _one_run(result: Result) -> tuple[np.ndarray, np.ndarray]:
@@ -74,7 +64,7 @@ def animate_deployment(result: Result, params: Params, config: Config, path: str
     pts = np.concatenate([hub.reshape(-1, 2), panels.reshape(-1, 2)])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = 0.08 * float(max(hi - lo)) + 0.05
-    fig = _new_figure((6.4, 5.2))
+    fig = new_figure((6.4, 5.2))
     ax = fig.subplots()
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
@@ -129,7 +119,7 @@ def plot_journal_orbit(result: Result, params: Params, config: Config, path: str
     e = np.asarray(journal_eccentricity_series(config, q, params)) * 1e6  # (n, j, 2) [µm]
     c = float(np.asarray(params.clearance)) * 1e6
     n_j = e.shape[1]
-    fig = _new_figure((4.6 * n_j + 0.8, 4.4))
+    fig = new_figure((4.6 * n_j + 0.8, 4.4))
     axes = np.atleast_1d(fig.subplots(1, n_j))
     norm = Normalize(float(t[0]), float(t[-1]))
     phase = np.linspace(0.0, 2.0 * np.pi, 361)
@@ -156,10 +146,7 @@ def plot_journal_orbit(result: Result, params: Params, config: Config, path: str
                      + (f" ({depth:.2g} µm into the bearing)" if depth > 0 else ""), fontsize="medium")
         ax.legend(loc="upper right", fontsize="x-small")
     if lc is not None:
-        fig.colorbar(lc, ax=list(axes), label="time t [s]")
+        fig.colorbar(lc, ax=list(axes), label=TIME_LABEL)
     fig.suptitle(title if title is not None else
                  f"journal orbits in the bearings ({config.system} panels, {config.joints} joints)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    save_figure(fig, path, dpi=110)
-    return path
+    return save_file(fig, path, dpi=110)

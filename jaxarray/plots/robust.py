@@ -1,56 +1,51 @@
-"""Figures of a robust design study (:class:`jaxarray.robust.RobustStudy`), on
-:class:`matplotlib.figure.Figure` directly (no pyplot, so no global state and no display needed).
+"""Figures of a robust design study over the design box (K [N m/rad], θ_r [π rad]):
 
 - :func:`design_space_figure`: surrogates of P(T_l in range) and of each robust objective over
   (K, theta_r), the chance-constraint boundary, the nominal latch-range boundary and both optima;
 - :func:`distributions_figure`: every index at both optima over the fresh samples (box plots, the
   nominal-parameter value marked);
 - :func:`convergence_figure`: mean and std at both optima against the number of samples;
-- :func:`sensitivity_figure`: first-order Sobol indices of the uncertain parameters at both optima.
+- :func:`sensitivity_figure`: first-order Sobol indices [-] of the uncertain parameters at both optima.
+
+``study`` is a :class:`jaxarray.uncertainty.RobustStudy`: ``settings`` (``stiffness_range``,
+``preload_range_pi``, ``latch_range``, ``p_min``, ``objectives``, ``label``, ``n_fresh``), ``surrogates``
+(name -> callable of x = (K, θ_r/π)), ``grid.x``, ``robust`` and ``nominal`` optima (``.x``), ``fresh``
+(``values``, ``nominal``), ``convergence``, ``sensitivity``, ``spec.names`` and ``config``.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .results import save_figure
+from ..indices import INDEX_LABELS, INDEX_TEX, INDEX_UNITS, UNIT_TEXT, index_label
+from ._style import K_LABEL, THETA_LABEL, new_figure, save_formats
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from .robust import RobustStudy
-
 __all__ = ["design_space_figure", "distributions_figure", "convergence_figure", "sensitivity_figure",
-           "save_figures"]
-
-_UNITS = {"latch_time": "s", "stabilization_time": "s", "max_contact_force": "N", "impulse_sum": "N s",
-          "max_lock_torque": "N m"}
-_LABEL = {"latch_time": "latch time $T_l$", "stabilization_time": "stabilization time $T_s$",
-          "max_contact_force": "max contact force $F_{max}$", "impulse_sum": r"impulse sum $I_\Sigma$",
-          "max_lock_torque": "max lock torque"}
+           "save_robust_figures"]
 
 
-def _figure(w: float, h: float) -> Figure:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
+def _named(name: str, what: str) -> str:
+    """``"latch time $T_l$: <what> [s]"``: the index with its symbol, ``what`` and its unit."""
+    unit = INDEX_UNITS[name]
+    return f"{INDEX_LABELS[name]} {INDEX_TEX[name]}: {what} [{UNIT_TEXT.get(unit, unit)}]"
 
 
-def _mark_optima(ax, study: RobustStudy) -> None:
+def _mark_optima(ax, study: Any) -> None:
     ax.plot(*study.robust.x, marker="*", ms=14, color="crimson", mec="k", ls="none", label="robust optimum")
     ax.plot(*study.nominal.x, marker="o", ms=9, color="gold", mec="k", ls="none", label="nominal optimum")
 
 
-def design_space_figure(study: RobustStudy, n: int = 81) -> Figure:
+def design_space_figure(study: Any, n: int = 81) -> Figure:
     """Surrogates over the design box: P(T_l in range) and each robust objective (filled contours), the
     line P = p_min (dashed), the nominal latch-range boundary (dotted), grid designs and both optima."""
     s = study.settings
@@ -58,15 +53,17 @@ def design_space_figure(study: RobustStudy, n: int = 81) -> Figure:
     t = np.linspace(s.preload_range_pi[0], s.preload_range_pi[1], n)
     kk, tt = np.meshgrid(k, t, indexing="ij")
     xs = jnp.asarray(np.stack([kk.ravel(), tt.ravel()], axis=1))
-    ev = lambda sur: np.asarray(jax.vmap(sur)(xs)).reshape(kk.shape)  # noqa: E731
+
+    def ev(sur: Any) -> np.ndarray:
+        return np.asarray(jax.vmap(sur)(xs)).reshape(kk.shape)
+
     p = np.clip(ev(study.surrogates["p_latch"]), 0.0, 1.0)
     latch = ev(study.surrogates["nominal_latch_time"])
     panels = [("p_latch", p, f"P({s.latch_range[0]:g} s ≤ $T_l$ ≤ {s.latch_range[1]:g} s)")]
-    panels += [(name, ev(study.surrogates[f"robust_{name}"]), f"{_LABEL[name]}: {s.label} [{_UNITS[name]}]")
-               for name in s.objectives]
+    panels += [(name, ev(study.surrogates[f"robust_{name}"]), _named(name, s.label)) for name in s.objectives]
     cols = min(len(panels), 2)
     rows = math.ceil(len(panels) / cols)
-    fig = _figure(5.2 * cols, 4.0 * rows)
+    fig = new_figure((5.2 * cols, 4.0 * rows))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, (_, z, title) in zip(axes, panels, strict=False):
         cs = ax.contourf(kk, tt, z, levels=20, cmap="viridis")
@@ -78,8 +75,8 @@ def design_space_figure(study: RobustStudy, n: int = 81) -> Figure:
                 ax.contour(kk, tt, latch, levels=[level], colors="orange", linestyles=":", linewidths=1.5)
         ax.plot(study.grid.x[:, 0], study.grid.x[:, 1], "k+", ms=6, label="grid designs")
         _mark_optima(ax, study)
-        ax.set_xlabel("spring stiffness K [N m/rad]")
-        ax.set_ylabel(r"residual preload $\theta_r$ [$\pi$ rad]")
+        ax.set_xlabel(K_LABEL)
+        ax.set_ylabel(THETA_LABEL)
         ax.set_title(title, fontsize=10)
     for ax in axes[len(panels):]:
         ax.set_visible(False)
@@ -89,11 +86,11 @@ def design_space_figure(study: RobustStudy, n: int = 81) -> Figure:
     return fig
 
 
-def distributions_figure(study: RobustStudy) -> Figure:
+def distributions_figure(study: Any) -> Figure:
     """Each index at the robust and the nominal optimum over the fresh samples (box plots with the samples
     as dots); the nominal-parameter value as a diamond."""
     names = list(dict.fromkeys(("latch_time",) + tuple(study.settings.objectives)))
-    fig = _figure(3.2 * len(names), 3.6)
+    fig = new_figure((3.2 * len(names), 3.6))
     axes = fig.subplots(1, len(names), squeeze=False).ravel()
     for ax, name in zip(axes, names, strict=True):
         v = study.fresh.values[name]
@@ -107,7 +104,7 @@ def distributions_figure(study: RobustStudy) -> Figure:
         if name == "latch_time":
             for level in study.settings.latch_range:
                 ax.axhline(level, color="orange", ls=":", lw=1)
-        ax.set_ylabel(f"{_LABEL[name]} [{_UNITS[name]}]")
+        ax.set_ylabel(index_label(name, symbol=True))
         ax.set_xlabel("optimum")
     axes[0].legend(fontsize=7, loc="best")
     fig.suptitle(f"{study.config.system}: indices over {study.settings.n_fresh} fresh samples of the "
@@ -115,11 +112,11 @@ def distributions_figure(study: RobustStudy) -> Figure:
     return fig
 
 
-def convergence_figure(study: RobustStudy) -> Figure:
+def convergence_figure(study: Any) -> Figure:
     """Mean and standard deviation of each objective at both optima against the number of samples
     (nested Sobol prefixes of the fresh samples)."""
     names = study.settings.objectives
-    fig = _figure(3.4 * len(names), 5.6)
+    fig = new_figure((3.4 * len(names), 5.6))
     axes = fig.subplots(2, len(names), squeeze=False)
     for j, name in enumerate(names):
         for kind, style in (("robust", "-o"), ("nominal", "--s")):
@@ -131,17 +128,17 @@ def convergence_figure(study: RobustStudy) -> Figure:
             ax = axes[i, j]
             ax.set_xscale("log", base=2)
             ax.set_xlabel("number of samples n")
-            ax.set_ylabel(f"{stat} of {_LABEL[name]} [{_UNITS[name]}]", fontsize=8)
+            ax.set_ylabel(f"{stat} of {index_label(name, symbol=True)}", fontsize=8)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"{study.config.system}: convergence of the statistics", fontsize=10)
     return fig
 
 
-def sensitivity_figure(study: RobustStudy) -> Figure:
+def sensitivity_figure(study: Any) -> Figure:
     """First-order Sobol indices of every uncertain parameter, per index, at both optima (bars)."""
     names = list(study.sensitivity["robust"])
     params = list(study.spec.names)
-    fig = _figure(max(6.0, 1.6 * len(names) + 2), 4.0)
+    fig = new_figure((max(6.0, 1.6 * len(names) + 2), 4.0))
     axes = fig.subplots(1, 2, sharey=True)
     width = 0.8 / len(params)
     for ax, kind in zip(axes, ("robust", "nominal"), strict=True):
@@ -149,7 +146,7 @@ def sensitivity_figure(study: RobustStudy) -> Figure:
             vals = [study.sensitivity[kind][k][j] for k in names]
             ax.bar(np.arange(len(names)) + (j - (len(params) - 1) / 2) * width, np.nan_to_num(vals), width,
                    label=p)
-        ax.set_xticks(np.arange(len(names)), [_LABEL[k].split(" $")[0] for k in names], rotation=30, ha="right",
+        ax.set_xticks(np.arange(len(names)), [INDEX_LABELS[k] for k in names], rotation=30, ha="right",
                       fontsize=8)
         ax.set_title(f"{kind} optimum", fontsize=10)
         ax.axhline(0, color="k", lw=0.5)
@@ -161,14 +158,10 @@ def sensitivity_figure(study: RobustStudy) -> Figure:
     return fig
 
 
-def save_figures(study: RobustStudy, out_dir: str | Path, dpi: int = 120) -> dict[str, Path]:
-    """Write the four figures as PNG files to ``out_dir``; returns name -> path."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+def save_robust_figures(study: Any, out_dir: str | os.PathLike, dpi: int = 120) -> dict[str, Path]:
+    """Write the four figures as PNG files to ``out_dir``; returns ``"figure_<name>"`` -> path."""
     paths = {}
     for name, make in (("design_space", design_space_figure), ("distributions", distributions_figure),
                        ("convergence", convergence_figure), ("sensitivity", sensitivity_figure)):
-        path = out / f"{name}.png"
-        save_figure(make(study), path, dpi=dpi)
-        paths[f"figure_{name}"] = path
+        (paths[f"figure_{name}"],) = save_formats(make(study), out_dir, name, ("png",), dpi=dpi)
     return paths

@@ -1,0 +1,5 @@
+"""``python -m jaxarray.cli``: the ``jaxarray`` console script."""
+
+from . import main
+
+raise SystemExit(main())
