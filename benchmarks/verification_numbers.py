@@ -69,9 +69,11 @@ def default_system_against_rigid() -> dict:
     out = {"t_end_s": FIRST_IMPACTS}
     for name, r in (("E_x1000", stiff), ("E_default", default)):
         out[name] = {"max_theta_error_rad": float(np.max(np.abs(np.asarray(r.theta) - np.asarray(rigid.theta)))),
-                     "F_max_N": float(np.max(r.contact_force_peak))}
+                     "F_max_N": float(np.max(r.contact_force_peak)),
+                     "impulse_Ns": np.asarray(r.impulse[-1]).tolist()}
     out["rigid"] = {"F_max_N": float(np.max(rigid.contact_force_peak)),
-                    "max_theta_rad": float(np.max(np.abs(np.asarray(rigid.theta))))}
+                    "max_theta_rad": float(np.max(np.abs(np.asarray(rigid.theta)))),
+                    "impulse_Ns": np.asarray(rigid.impulse[-1]).tolist()}
     return out
 
 

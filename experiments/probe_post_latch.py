@@ -155,7 +155,7 @@ def table(paths: list[str]) -> str:
             over += ", ccl=cables" if r["ccl"] == "cables" else ""
             i35 = np.nanmedian(r["impulse[3.5]"]) if "impulse[3.5]" in r else float("nan")
             nan = float("nan")
-            rows.append(f"| {name} | {r['system']} | {over or 'MODEL.md §2'} | {ts['rho_K']:+.2f} | "
+            rows.append(f"| {name} | {r['system']} | {over or r.get('base', '(base)')} | {ts['rho_K']:+.2f} | "
                         f"{ts['rho_theta']:+.2f} | {ts['median']:.2f} | {ts['unsettled']} | "
                         f"({f3.get('worst_K', nan):.2g}, {f3.get('worst_theta_r_pi', nan):.2g}) | "
                         f"{f3.get('rho_torque', nan):+.2f} | {s['impulse_median']:.1f} | {i35:.1f} |")
@@ -183,6 +183,7 @@ def main() -> None:
     settings = [parse_setting(s) for s in args.setting]
     res = run(args.system, settings, grid, args.t_end, args.chunk, load_params(args.params)[0])
     for name, r in res.items():
+        r["base"] = args.params
         r["summary"] = summarize(r)
         print(name, json.dumps(r["summary"], default=float))
     if args.out:

@@ -46,7 +46,8 @@ from .params import Design, InvalidParameterError, Params
 from .simulate import Result
 
 __all__ = ["ResultsFileError", "save_run", "load_run", "run_meta", "jsonable", "SweepResult", "save_sweep",
-           "load_sweep", "write_csv", "write_table", "write_json", "write_text", "save_figure", "atomic_open",
+           "load_sweep", "write_csv", "write_table", "write_json", "write_text", "write_bytes", "save_figure",
+           "atomic_open", "atomic_path",
            "SERIES_NAMES", "PER_DESIGN_NAMES"]
 
 #: Per-design run information a sweep stores besides the indices.
@@ -82,10 +83,33 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
             os.close(fd)
 
 
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """A temporary path beside ``path`` (same suffix) for a writer that wants a file name; it is fsync'd and
+    renamed to ``path`` when the block completes, and removed if the block fails."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
     with atomic_open(path, "w", encoding="utf-8") as fh:
         fh.write(text)
+    return Path(path)
+
+
+def write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_open(path) as fh:
+        fh.write(data)
     return Path(path)
 
 

@@ -163,7 +163,7 @@ def test_evosax_ask_tell_interface():
 
 
 # ---------------------------------------------------------------------------------------------------------
-# pymoo parity on ZDT1-3 (hypervolume, reference point (1.1, 1.1))
+# ZDT1-3 against their true fronts (hypervolume, reference point (1.1, 1.1))
 # ---------------------------------------------------------------------------------------------------------
 
 
@@ -186,31 +186,31 @@ def zdt3(x):
     return jnp.array([x[0], g * (1.0 - jnp.sqrt(x[0] / g) - x[0] / g * jnp.sin(10.0 * jnp.pi * x[0]))])
 
 
-POP, N_GEN, SEEDS = 100, 200, range(5)  # 20 000 evaluations each
+POP, N_GEN, SEEDS = 200, 200, range(5)  # 40 000 evaluations each
 
 
-#: ZDT2 (concave front) runs with -m slow, to keep the default suite near 10 minutes on 2 cores.
-@pytest.mark.parametrize("name,fn", [("zdt1", zdt1), pytest.param("zdt2", zdt2, marks=pytest.mark.slow),
-                                     ("zdt3", zdt3)])
-def test_zdt_hypervolume_matches_pymoo(name, fn):
-    from pymoo.algorithms.moo.nsga2 import NSGA2 as PymooNSGA2
+@pytest.mark.parametrize("name,fn", [("zdt1", zdt1), ("zdt2", zdt2), ("zdt3", zdt3)])
+def test_zdt_hypervolume_reaches_the_true_front(name, fn):
+    """The hypervolume of our front against that of the true Pareto front (pymoo's ``pareto_front()``, the
+    analytic front; no live pymoo run): the median over 5 seeds reaches >= 0.99 of it. A front of N points
+    falls short of the continuous front's hypervolume by O(1/N): with 100 points ZDT2's concave front reached
+    0.985-0.989 even after 400 generations; with 200 points: 0.9957, 0.9930, 0.9997 (ZDT1-3, measured)."""
     from pymoo.indicators.hv import HV
-    from pymoo.optimize import minimize
     from pymoo.problems import get_problem
 
     problem = get_problem(name)
     hv = HV(ref_point=np.array([1.1, 1.1]))
-    theirs = [hv(minimize(problem, PymooNSGA2(pop_size=POP), ("n_gen", N_GEN), seed=s).F) for s in SEEDS]
+    true = hv(problem.pareto_front(n_pareto_points=2000) if name != "zdt3" else problem.pareto_front())
     ours = []
-    for s in SEEDS:  # pymoo's n_gen counts the initial population: N_GEN - 1 offspring generations
+    for s in SEEDS:  # N_GEN - 1 offspring generations after the initial population, as pymoo counts n_gen
         res = nsga2_minimize(fn, np.zeros(30), np.ones(30), key=jax.random.key(s), population_size=POP,
                              generations=N_GEN - 1)
         x, f = res.pareto_front()
         np.testing.assert_allclose(problem.evaluate(x, return_values_of=["F"]), f, rtol=1e-10, atol=1e-12)
         ours.append(hv(f))
-    med_ours, med_theirs = np.median(ours), np.median(theirs)
-    print(f"{name}: HV ours {med_ours:.4f} {np.round(ours, 4)}, pymoo {med_theirs:.4f} {np.round(theirs, 4)}")
-    assert abs(med_ours - med_theirs) <= 0.02 * med_theirs
+    ratio = np.median(ours) / true
+    print(f"{name}: HV ours {np.round(ours, 4)}, true front {true:.4f}, median ratio {ratio:.4f}")
+    assert 0.99 <= ratio <= 1.0 + 1e-9  # measured 0.9957 / 0.9930 / 0.9997
 
 
 # ---------------------------------------------------------------------------------------------------------

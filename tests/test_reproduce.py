@@ -21,18 +21,20 @@ from jaxarray.study import ARTIFACTS, STAGES, Study, StudySettings
 ROOT = Path(__file__).resolve().parents[1]
 SEED_ARTIFACTS = [f"fig{k:02d}" for k in range(8, 20)] + ["table2", "table3", "table4"]
 
-#: A test preset of the study: the latch angles of tests/test_sweep.py (both hinges latch within ~1 s over
-#: the box), a 0.2 s impulse window and a 0.03 rad settling band so that a 2.5 s horizon holds latching,
-#: the window and settling; 2 held-out Sobol designs (the fresh stage runs) and 2 rounds with a tolerance
-#: no surrogate meets, so the refinement round runs too. The real `reproduce --quick` is the README's first
-#: command and runs with `-m slow` (test_quick_preview_runs_end_to_end).
+#: A test preset of the study: the latch angles of tests/test_sweep.py (both hinges latch in 0.63-1.03 s over the
+#: box), a 0.2 s impulse window, and a 0.03 rad settling band with less latch free play (0.005 rad) and more
+#: panel damping (5e-3 s), so that a 2.5 s horizon holds latching, the window and settling (flexible T_s
+#: 0.87-1.16 s measured; the rigid panels settle at once in that band, T_s = 0); 2 held-out Sobol designs (the
+#: fresh stage runs) and 2 rounds with a tolerance no surrogate meets, so the refinement round runs too. The
+#: real `reproduce --quick` is the README's first command and runs with `-m slow`
+#: (test_quick_preview_runs_end_to_end).
 PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2, settle_tolerance=0.03,
-                   panel_damping=1e-3)
+                   panel_damping=5e-3, latch_free_play=0.005)
 OPT = HierarchicalSettings(latch_range=(0.7, 0.95), asa_chains=4, asa_evaluations=200, population_size=16,
                            generations=10, n_verify=1, tolerance=1e-6, max_rounds=2, ts_weight_factors=(1.0, 4.0))
-SETTINGS = StudySettings(grid=(3, 3), stiffness_range=(0.3, 0.5), preload_range=(1.5 * math.pi, 2.5 * math.pi),
+SETTINGS = StudySettings(grid=(2, 2), stiffness_range=(0.3, 0.5), preload_range=(1.5 * math.pi, 2.5 * math.pi),
                          t_end=2.5, n_fresh=2, optimization=OPT, example_design=(0.4, 2.0 * math.pi),
-                         series_stiffness=(0.3, 0.4), chunk_size=9)
+                         series_stiffness=(0.3, 0.5), chunk_size=4)
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +80,12 @@ def test_findings_agree_with_the_stored_sweeps(study):
     assert findings[5]["holds"] == (earlier == 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         q = f.indices["stabilization_time"] / r.indices["stabilization_time"]
-    assert findings[6]["numbers"]["median_ratio"] == pytest.approx(np.median(q[np.isfinite(q)]))
+    q = q[np.isfinite(q)]  # the criterion's own rule: designs where both T_s exist and the rigid one is > 0
+    got = findings[6]["numbers"]["median_ratio"]
+    if q.size:
+        assert got == pytest.approx(np.median(q))
+    else:  # the test preset's rigid panels settle at once (T_s = 0): no ratio, and the finding cannot hold
+        assert got is None and not findings[6]["holds"]
 
 
 def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
@@ -103,7 +110,7 @@ def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
 def test_the_held_out_and_refinement_stages_ran(study):
     rec = json.loads((study / "reproduce.json").read_text())
     assert {"fresh_flexible", "fresh_rigid"} <= set(rec["stages"])
-    errors = json.loads((study / "surrogate_errors.json").read_text())
+    errors = json.loads((study / "surrogate" / "errors.json").read_text())
     for system in ("flexible", "rigid"):
         assert len(errors[system]["Sobol"]["latch_time"]) == SETTINGS.n_fresh
         summary = json.loads((study / "optimize" / system / "optimization.json").read_text())

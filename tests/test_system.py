@@ -109,3 +109,67 @@ def test_latches_engage_at_lock_angles_and_hold_the_static_deflection(deployment
     b = np.array([k1 * design.residual_preload, k2 * design.residual_preload])
     deflection = np.linalg.solve(a, b)
     np.testing.assert_allclose(theta[-1] - lock, deflection, rtol=0.01)
+
+
+# --- the default system (flexible panels, clearance joints) against independent references ---------------------
+
+#: Through the first impacts (the springs drive the centred journals into their bearings within milliseconds),
+#: well before latching.
+FIRST_IMPACTS = ja.Config(system="flexible", t_end=0.1, rho_inf=1.0, output_interval=1e-4)
+LOSSLESS = dict(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0, attitude_kp=0.0,
+                attitude_kd=0.0)
+
+
+@pytest.fixture(scope="module")
+def default_energy():
+    """Energy of the default system with rho_inf = 1 and no dissipation but friction (0 and 0.1), at dt = 2e-5
+    and 1e-5 (``benchmarks/verification_numbers.py`` regenerates the same numbers)."""
+    out = {}
+    for dt in (2e-5, 1e-5):
+        config = FIRST_IMPACTS.replace(dt=dt)
+        run = jax.vmap(lambda mu, c=config: simulate_unchecked(ja.Params().replace(**LOSSLESS, friction=mu), DESIGN, c))
+        r = run(jnp.array([0.0, 0.1]))
+        assert not np.any(np.asarray(r.failed))
+        out[dt] = np.asarray(r.energy)  # (2, n): friction off, on
+    return out
+
+
+def test_default_system_conserves_energy_to_its_time_step_error(default_energy):
+    """Friction off: the energy drift is time-discretization error, not a modelling one: it falls with the
+    step faster than the integrator's second order (measured 1.64e-4 at dt 2e-5, 1.71e-5 at 1e-5: 9.6x)."""
+    drift = {dt: np.max(np.abs(e[0] - e[0, 0])) / e[0, 0] for dt, e in default_energy.items()}
+    assert drift[1e-5] < 5e-5, drift
+    assert drift[2e-5] / drift[1e-5] > 4.0, drift  # at least second order
+
+
+def test_default_system_friction_only_dissipates(default_energy):
+    """Friction on (the only dissipation), dt 1e-5: the energy never rises by more than the time-step error
+    (measured 5.0e-6 of E0, 10x less than at dt 2e-5), and it ends below the frictionless run's by the friction
+    work (1.1e-4 of E0 in 0.1 s, measured). At dt 2e-5 the step error (1.6e-4) is as large as the friction
+    work, so only the finer step is judged."""
+    off, on = default_energy[1e-5]
+    rise = np.max(np.maximum.accumulate(on[::-1])[::-1] - on) / on[0]
+    assert rise < 2e-5, rise
+    dissipated = (off[-1] - on[-1]) / on[0]
+    assert 5e-5 < dissipated < 2e-4, dissipated
+    assert abs(off[-1] - off[0]) / off[0] < 0.2 * dissipated  # the frictionless run keeps its energy
+
+
+def test_stiff_flexible_panels_follow_rigid_panels_through_the_first_impacts():
+    """Default system (clearance joints, friction on) with E x 1000 against rigid panels over the first 0.1 s:
+    the momentum the joints transmit (impulse per joint) agrees to 8.3e-5 (measured; 1.5e-2 at the default E,
+    so the limit is approached), the hinge angles to 1.2e-4 rad. The impact peaks themselves are not compared:
+    a journal impact lasts microseconds, shorter than the stiff panel's axial wave transit (~20 us at E x 1000),
+    so the peak sees the root's local mass (143 N flexible vs 250 N rigid, measured)."""
+    config = ja.Config(system="rigid", t_end=0.1, output_interval=1e-4)
+    rigid = ja.simulate(ja.Params(), DESIGN, config)
+    run = jax.vmap(lambda e: simulate_unchecked(ja.Params().replace(panel_modulus=e), DESIGN,
+                                                config.replace(system="flexible")))
+    flex = run(jnp.array([4e9, 4e12]))
+    assert not np.any(np.asarray(flex.failed)) and not bool(rigid.failed)
+    ref = np.asarray(rigid.impulse[-1])
+    err = np.max(np.abs(np.asarray(flex.impulse[:, -1]) / ref - 1.0), axis=1)
+    assert err[1] < 3e-4, err
+    assert err[0] > 10 * err[1], err
+    theta_err = np.max(np.abs(np.asarray(flex.theta[1]) - np.asarray(rigid.theta)))
+    assert theta_err < 5e-4, theta_err

@@ -6,8 +6,9 @@ import argparse
 import dataclasses
 import sys
 
+from ..config import Config
 from ..design import LATCH_RANGE
-from ._options import check_writable, count, number, user_input, value_range
+from ._options import add_allow_large, check_work, check_writable, count, number, user_input, value_range
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -54,6 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rb.add_argument("--chunk-size", type=count("chunk-size"), default=None, metavar="N",
                     help="designs per compiled call (default 25 per device)")
     rb.add_argument("--quiet", action="store_true", help="no progress bar or stage messages")
+    add_allow_large(rb)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -68,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
                                   kappa=args.kappa, p_min=args.p_min, chance=args.chance,
                                   latch_range=tuple(args.latch_range),
                                   convergence_sizes=tuple(n for n in (4, 8, 16, 32, 64, 128) if n <= args.n_fresh))
+        config = Config(system=args.system, joints=args.joints,
+                        **({} if args.t_end is None else {"t_end": float(args.t_end)}))
+        n_grid = settings.grid_shape[0] * settings.grid_shape[1]
+        check_work(config, n_grid * (spec.n_samples + 1) + 2 * (args.n_fresh + 1), False, args.allow_large)
         check_writable(args.out, "--out", folder=True)
     try:
         with user_input():

@@ -15,6 +15,7 @@ import numpy as np
 from ..config import Config
 from ..kinematics import body_outlines_series, journal_eccentricity_series
 from ..params import Params
+from ..results import atomic_path
 from ..simulate import Result
 from ._style import TIME_LABEL, new_figure, save_file
 
@@ -99,7 +100,8 @@ def animate_deployment(result: Result, params: Params, config: Config, path: str
     anim = FuncAnimation(fig, draw, frames=[int(i) for i in idx], blit=False, repeat=False)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    with atomic_path(path) as tmp:
+        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=dpi)
     return path
 
 

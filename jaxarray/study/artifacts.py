@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..optimize.report import optimization_summary, optimum_markdown, optimum_rows, redesign_markdown, redesign_rows
-from ..results import SweepResult, write_table, write_text
+from ..results import SweepResult, write_bytes, write_table, write_text
 
 __all__ = ["ARTIFACTS", "SYSTEMS"]
 
@@ -49,7 +49,7 @@ def _surfaces(system: str, stem: str) -> Callable[[Any], list[Path]]:
         paths = plot_response_surfaces(study.sweep(system), _fig_dir(study) / system)
         overview = next(p for p in paths if p.stem == "surfaces")
         target = _fig_dir(study) / f"{stem}.png"
-        target.write_bytes(overview.read_bytes())
+        write_bytes(target, overview.read_bytes())
         return [target] + paths
 
     return make
@@ -93,7 +93,7 @@ def _region(system: str, stem: str) -> Callable[[Any], list[Path]]:
         paths = plot_feasible_region(study.optimization(system), study.out / "optimize" / system)
         target = _fig_dir(study) / f"{stem}.png"
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes(paths[0].read_bytes())
+        write_bytes(target, paths[0].read_bytes())
         return [target]
 
     return make
