@@ -21,19 +21,19 @@ from jaxarray.study import ARTIFACTS, STAGES, Study, StudySettings
 ROOT = Path(__file__).resolve().parents[1]
 SEED_ARTIFACTS = [f"fig{k:02d}" for k in range(8, 20)] + ["table2", "table3", "table4"]
 
-#: A test preset of the study: the latch angles of tests/test_sweep.py (both hinges latch in 0.63-1.03 s over the
-#: box), a 0.2 s impulse window, and a 0.03 rad settling band with less latch free play (0.005 rad) and more
-#: panel damping (5e-3 s), so that a 2.5 s horizon holds latching, the window and settling (flexible T_s
-#: 0.87-1.16 s measured; the rigid panels settle at once in that band, T_s = 0); 2 held-out Sobol designs (the
-#: fresh stage runs) and 2 rounds with a tolerance no surrogate meets, so the refinement round runs too. The
-#: real `reproduce --quick` is the README's first command and runs with `-m slow`
+#: A test preset of the study: the latch angles of tests/test_sweep.py (both hinges latch in 0.62-1.03 s over the
+#: box), a 0.2 s impulse window, and a 0.03 rad settling band with less latch free play (0.005 rad) and heavily
+#: damped panels (2e-2 s), so that a 1.6 s horizon holds latching, the window and settling (flexible T_s
+#: 0.22-0.25 s at the corners, measured; the rigid panels settle at once in that band, T_s = 0); 2 held-out
+#: Sobol designs (the fresh stage runs) and 2 rounds with a tolerance no surrogate meets, so the refinement
+#: round runs too. The real `reproduce --quick` is the README's first command and runs with `-m slow`
 #: (test_quick_preview_runs_end_to_end).
 PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2, settle_tolerance=0.03,
-                   panel_damping=5e-3, latch_free_play=0.005)
+                   panel_damping=2e-2, latch_free_play=0.005)
 OPT = HierarchicalSettings(latch_range=(0.7, 0.95), asa_chains=4, asa_evaluations=200, population_size=16,
                            generations=10, n_verify=1, tolerance=1e-6, max_rounds=2, ts_weight_factors=(1.0, 4.0))
 SETTINGS = StudySettings(grid=(2, 2), stiffness_range=(0.3, 0.5), preload_range=(1.5 * math.pi, 2.5 * math.pi),
-                         t_end=2.5, n_fresh=2, optimization=OPT, example_design=(0.4, 2.0 * math.pi),
+                         t_end=1.6, n_fresh=2, optimization=OPT, example_design=(0.4, 2.0 * math.pi),
                          series_stiffness=(0.3, 0.5), chunk_size=4)
 
 
