@@ -135,6 +135,11 @@ class Params(eqx.Module):
             out[f.name] = v.tolist() if v.ndim else float(v)
         return out
 
+    @classmethod
+    def from_dict(cls, values: dict[str, float | list[float]]) -> Params:
+        """The inverse of :meth:`as_dict` (lists become tuples); fields not given keep their defaults."""
+        return cls(**{k: tuple(float(x) for x in v) if isinstance(v, list) else float(v) for k, v in values.items()})
+
 
 class Design(eqx.Module):
     """Design variables of the driving torsion spring (seed §3.4).

@@ -61,15 +61,16 @@ _SERIES = ("t", "psi", "phi", "contact_force", "contact_force_peak", "impulse", 
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
-    """Write through a temporary file beside ``path`` that replaces ``path`` only when the block
-    completes, so an interrupted write never leaves a half-written file under the real name."""
+def atomic_path(path: str | os.PathLike):
+    """A temporary path beside ``path`` (same suffix, so writers that read the format from it work) that
+    replaces ``path`` only when the block completes: the file is fsync'd, renamed, and the rename made
+    durable; a failed block removes it. So an interrupted write never leaves a half-written file under the
+    real name."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     try:
-        with open(tmp, mode, **kwargs) as fh:
-            yield fh
-            fh.flush()
+        yield tmp
+        with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
@@ -84,19 +85,10 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike):
-    """A temporary path beside ``path`` (same suffix) for a writer that wants a file name; it is fsync'd and
-    renamed to ``path`` when the block completes, and removed if the block fails."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    try:
-        yield tmp
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+def atomic_open(path: str | os.PathLike, mode: str = "wb", **kwargs):
+    """:func:`atomic_path` for a writer that wants an open file: the file object of the temporary."""
+    with atomic_path(path) as tmp, open(tmp, mode, **kwargs) as fh:
+        yield fh
 
 
 def write_text(path: str | os.PathLike, text: str) -> Path:
@@ -310,22 +302,15 @@ def _load_sweep(path: Path) -> SweepResult:
             raise ResultsFileError(f"{path} is not a jaxarray sweep results file")
         arrays = {name: data[name] for name in data.files if name != "meta"}
     varied = {k[6:]: v for k, v in arrays.items() if k.startswith("param_")}
-    params_dict = dict(meta["params"])
-    fields = {f.name: f for f in dataclasses.fields(Params)}
-    values = {}
-    for name, v in params_dict.items():
-        if name in varied:
-            values[name] = varied[name]
-        elif isinstance(v, list):
-            values[name] = tuple(float(x) for x in v)
-        elif name in fields:
-            values[name] = float(v)
+    fields = {f.name for f in dataclasses.fields(Params)}
+    params = Params.from_dict({k: v for k, v in meta["params"].items() if k in fields and k not in varied})
+    params = params.replace(**{k: v for k, v in varied.items() if k in fields})
     series = {k[7:]: v for k, v in arrays.items() if k.startswith("series_")} or None
     return SweepResult(
         designs={"stiffness": arrays["stiffness"], "residual_preload": arrays["residual_preload"]},
         varied=varied, indices={name: arrays[name] for name in INDEX_NAMES},
         **{name: arrays[name] for name in PER_DESIGN_NAMES},
-        params=Params(**values), config=Config(**meta["config"]), series=series,
+        params=params, config=Config(**meta["config"]), series=series,
         grid_shape=tuple(meta["grid_shape"]) if meta.get("grid_shape") else None, meta=meta.get("run", {}),
     )
 

@@ -140,10 +140,6 @@ def _digest(obj: Any) -> str:
     return hashlib.sha256(json.dumps(jsonable(obj), sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _params_dict(params: Params) -> dict[str, Any]:
-    return {f.name: jsonable(np.asarray(getattr(params, f.name)).tolist()) for f in dataclasses.fields(params)}
-
-
 class Study:
     """The study in folder ``out``: every stage computed on first use, stored, and reused afterwards.
 
@@ -169,7 +165,7 @@ class Study:
         try:
             rec = json.loads(path.read_text())
             settings = StudySettings.from_dict(rec["settings"])
-            params = Params(**{k: tuple(v) if isinstance(v, list) else v for k, v in rec["params"].items()})
+            params = Params.from_dict(rec["params"])
         except FileNotFoundError:
             raise ReproduceMismatchError(f"{out} holds no study (no reproduce.json)") from None
         except (OSError, ValueError, KeyError, TypeError) as e:
@@ -187,7 +183,7 @@ class Study:
         return self.out / "reproduce.json"
 
     def _open_record(self) -> dict[str, Any]:
-        fp = _digest({"settings": self.settings.fingerprint(), "params": _params_dict(self.params)})
+        fp = _digest({"settings": self.settings.fingerprint(), "params": self.params.as_dict()})
         if self.out.exists() and not self.out.is_dir():
             raise ReproduceMismatchError(f"{self.out} is a file, not a study folder; choose another --out")
         if self.record_path.exists():
@@ -206,7 +202,7 @@ class Study:
             return rec
         self.out.mkdir(parents=True, exist_ok=True)
         rec = {"kind": "jaxarray reproduce", "version": __version__, "fingerprint": fp,
-               "settings": self.settings.as_dict(), "params": _params_dict(self.params), "stages": {}}
+               "settings": self.settings.as_dict(), "params": self.params.as_dict(), "stages": {}}
         self._write_record(rec)
         return rec
 
