@@ -5,9 +5,13 @@ A sweep evaluates N designs (any mix of (K, theta_r) and per-design values of an
 configuration and memory stays bounded. Each chunk is split over the devices of a 1-D mesh by
 ``jax.shard_map`` (each device runs its own vmapped share; no collectives), so the same code runs
 on one CPU, on several forced host devices (``XLA_FLAGS=--xla_force_host_platform_device_count=N``),
-on a GPU, and on several hosts after ``jax.distributed.initialize()`` (every process runs the same
-sweep; inputs are global arrays built with ``jax.make_array_from_callback``, outputs are gathered
-with ``process_allgather``, and only process 0 writes).
+on a GPU, and on several processes or hosts after ``jax.distributed.initialize()``
+(:func:`jaxarray.multihost.initialize`; ``jaxarray sweep --coordinator/--distributed``). There every
+process runs the same sweep over the global mesh of all processes' devices: inputs are global arrays built
+with ``jax.make_array_from_callback``, outputs are gathered with ``process_allgather``, and only process 0
+touches the output folder; what it reads there (manifest, stored chunks) and whether its writes succeed
+are shared with the others (:mod:`jaxarray.multihost`), so that every process takes the same path and an
+error on one process is raised on all of them.
 
 With an output folder the sweep is resumable: each finished chunk is written at once (atomically)
 to ``DIR/chunks/``; a rerun with ``resume=True`` loads them and computes only the rest. At the end
@@ -43,6 +47,7 @@ from jaxtyping import ArrayLike
 from ._version import __version__
 from .config import Config
 from .indices import FAILED, compute_indices
+from .multihost import gather_strings, is_process_zero, on_process_zero, share
 from .params import FIELD_NDIM, Design, InvalidParameterError, Params, validate_design, validate_params
 from .results import (
     INDEX_NAMES,
@@ -221,46 +226,42 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
     chunks; nothing stored is lost.
     """
     config = Config() if config is None else config
-    n = _n_designs(designs)
-    if n == 0:
-        raise InvalidParameterError("the sweep has no designs")
-    batched = tuple(batched_fields(params, n))
-    validate_params(params, n_hinges=config.n_panels)
-    validate_design(designs)
-    if grid_shape is not None and math.prod(grid_shape) != n:
-        raise InvalidParameterError(f"grid_shape = {grid_shape!r} does not match the {n} designs")
-    devices = tuple(jax.devices() if devices is None else devices)
+    try:  # every check before any work; several processes first agree that they run one and the same sweep
+        n, batched, devices, chunk_size, fp, design_arrays, varied = _checked(
+            params, designs, config, chunk_size, devices, series, grid_shape)
+        token = json.dumps([fp, [d.id for d in devices], chunk_size, out is None, bool(resume)])
+        error = None
+    except Exception as e:  # noqa: BLE001 - re-raised below, after the other processes know
+        token, error = f"error: {type(e).__name__}: {' '.join(str(e).split())}", e
+    _same_sweep_everywhere(token, error)
     nd = len(devices)
-    if chunk_size is None:
-        chunk_size = min(25 * nd, -(-n // nd) * nd)
-    if not (isinstance(chunk_size, int) and chunk_size >= 1):
-        raise InvalidParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
-    chunk_size = min(-(-chunk_size // nd) * nd, -(-n // nd) * nd)  # never more designs than the sweep has
-
-    design_arrays = {"stiffness": np.asarray(designs.stiffness, float),
-                     "residual_preload": np.asarray(designs.residual_preload, float)}
-    varied = {f: np.asarray(getattr(params, f), float) for f in batched}
-    fp = _fingerprint(design_arrays | {f"param_{k}": v for k, v in varied.items()}, params, config, series)
 
     out_dir = None if out is None else Path(out)
-    if out_dir is not None:
-        chunk_size = _prepare_folder(out_dir, resume, fp, chunk_size, n, config, params, design_arrays, varied,
-                                     series, grid_shape)
+    if out_dir is not None:  # process 0 prepares or checks the folder; every process gets its chunk size
+        chunk_size = on_process_zero(lambda: _prepare_folder(
+            out_dir, resume, fp, chunk_size, n, config, params, design_arrays, varied, series, grid_shape),
+            errors=(SweepMismatchError,))
     n_chunks = -(-n // chunk_size)
     kernel = _kernel(config, batched, series, devices)
     sharding = NamedSharding(Mesh(np.array(devices), ("d",)), PartitionSpec("d")) if nd > 1 else None
 
     store: dict[int, dict[str, np.ndarray]] = {}
     if out_dir is not None:
-        for k in range(n_chunks):
-            chunk = _read_chunk(out_dir, k, fp, k * chunk_size, min((k + 1) * chunk_size, n), series)
-            if chunk is not None:
-                store[k] = chunk
+        if is_process_zero():
+            for k in range(n_chunks):
+                chunk = _read_chunk(out_dir, k, fp, k * chunk_size, min((k + 1) * chunk_size, n), series)
+                if chunk is not None:
+                    store[k] = chunk
+        if jax.process_count() > 1:  # the other processes get process 0's chunks (the folder is not theirs)
+            done = share({"done": np.array(sorted(store), np.int64)})["done"]
+            for k in done.tolist():
+                store[k] = share(store.get(k))
 
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=n_chunks, initial=len(store), unit="chunk", disable=not progress or jax.process_index() != 0,
-               desc=f"sweep {config.system}/{config.joints} ({n} designs, {chunk_size}/chunk, {nd} device(s))")
+    where = f"{nd} device(s)" + (f" of {jax.process_count()} processes" if jax.process_count() > 1 else "")
+    bar = tqdm(total=n_chunks, initial=len(store), unit="chunk", disable=not progress or not is_process_zero(),
+               desc=f"sweep {config.system}/{config.joints} ({n} designs, {chunk_size}/chunk, {where})")
     failed = sum(int(np.sum((c["status"] & FAILED) != 0)) for c in store.values())
     start = time.perf_counter()
     ticking = threading.Event()
@@ -279,9 +280,9 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
             res = _gather(kernel(p, d))
             res = {name: v[: hi - lo] for name, v in res.items()}
             store[k] = res
-            if out_dir is not None and jax.process_index() == 0:
-                _atomic_savez(_chunk_path(out_dir, k), **res, chunk_fingerprint=np.asarray(fp),
-                              design_index=np.arange(lo, hi))
+            if out_dir is not None:
+                on_process_zero(lambda k=k, lo=lo, hi=hi, res=res: _atomic_savez(
+                    _chunk_path(out_dir, k), **res, chunk_fingerprint=np.asarray(fp), design_index=np.arange(lo, hi)))
             failed += int(np.sum((res["status"] & FAILED) != 0))
             bar.set_postfix(failed=failed)
             bar.update(1)
@@ -300,18 +301,70 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
         **{name: merged[name] for name in PER_DESIGN_NAMES},
         series=({"t": t} | {name: merged[name] for name in SERIES_NAMES if name != "t"}) if series else None,
         params=params, config=config, grid_shape=grid_shape,
-        meta={"n_devices": nd, "chunk_size": chunk_size, "n_chunks": n_chunks, "wall_time_s": wall,
-              "fingerprint": fp},
+        meta={"n_devices": nd, "n_processes": jax.process_count(), "chunk_size": chunk_size, "n_chunks": n_chunks,
+              "wall_time_s": wall, "fingerprint": fp},
     )
-    if out_dir is not None and jax.process_index() == 0:
-        save_sweep(out_dir / "results.npz", result)
-        write_csv(out_dir / "indices.csv", result)
+    if out_dir is not None:
+        on_process_zero(lambda: _write_results(out_dir, result))
     return result
+
+
+def _checked(params: Params, designs: Design, config: Config, chunk_size: int | None,
+             devices: Sequence[Any] | None, series: bool, grid_shape: tuple[int, int] | None) -> tuple:
+    """The checks of :func:`sweep` before any work; returns (n, batched, devices, chunk_size, fingerprint,
+    design arrays, varied arrays)."""
+    n = _n_designs(designs)
+    if n == 0:
+        raise InvalidParameterError("the sweep has no designs")
+    batched = tuple(batched_fields(params, n))
+    validate_params(params, n_hinges=config.n_panels)
+    validate_design(designs)
+    if grid_shape is not None and math.prod(grid_shape) != n:
+        raise InvalidParameterError(f"grid_shape = {grid_shape!r} does not match the {n} designs")
+    devices = tuple(jax.devices() if devices is None else devices)
+    if not devices:
+        raise InvalidParameterError("devices is empty")
+    if jax.process_count() > 1 and {d.process_index for d in devices} != set(range(jax.process_count())):
+        raise InvalidParameterError(
+            f"devices span processes {sorted({d.process_index for d in devices})}, but every one of the "
+            f"{jax.process_count()} processes must contribute devices (default: jax.devices(), all of them)")
+    nd = len(devices)
+    if chunk_size is None:
+        chunk_size = min(25 * nd, -(-n // nd) * nd)
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise InvalidParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
+    chunk_size = min(-(-chunk_size // nd) * nd, -(-n // nd) * nd)  # never more designs than the sweep has
+
+    design_arrays = {"stiffness": np.asarray(designs.stiffness, float),
+                     "residual_preload": np.asarray(designs.residual_preload, float)}
+    varied = {f: np.asarray(getattr(params, f), float) for f in batched}
+    fp = _fingerprint(design_arrays | {f"param_{k}": v for k, v in varied.items()}, params, config, series)
+    return n, batched, devices, chunk_size, fp, design_arrays, varied
+
+
+def _same_sweep_everywhere(token: str, error: BaseException | None) -> None:
+    """Raise ``error`` if there is one; with several processes, first make sure each one knows whether
+    any refused the sweep or differs from process 0 (then every process raises)."""
+    tokens = gather_strings(token)
+    if error is not None:
+        raise error
+    if bad := [i for i, t in enumerate(tokens) if t.startswith("error: ")]:
+        raise InvalidParameterError(f"process {bad[0]} refused the sweep ({tokens[bad[0]][7:]})")
+    if differ := [i for i, t in enumerate(tokens) if t != tokens[0]]:
+        raise InvalidParameterError(
+            f"process(es) {differ} do not run the sweep process 0 runs (other designs, parameters, config, "
+            "series setting, chunk size, devices, output or resume option); give every process the same ones")
+
+
+def _write_results(out: Path, result: SweepResult) -> None:
+    save_sweep(out / "results.npz", result)
+    write_csv(out / "indices.csv", result)
 
 
 def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, config: Config, params: Params,
                     designs: dict, varied: dict, series: bool, grid_shape) -> int:
-    """Create the folder's manifest, or check it against this sweep when resuming; returns the chunk size."""
+    """Create the folder's manifest, or check it against this sweep when resuming; returns the chunk size.
+    Run by process 0 only (:func:`~jaxarray.multihost.on_process_zero`)."""
     manifest = out / "sweep.json"
     if manifest.exists():
         try:
@@ -320,9 +373,7 @@ def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, c
                 raise ValueError("not a sweep manifest")
         except (OSError, UnicodeDecodeError, ValueError) as e:
             raise SweepMismatchError(f"{manifest} is unreadable ({e}); delete the folder or choose another") from None
-        if not resume and not (jax.process_index() != 0 and old.get("fingerprint") == fp):
-            # (another process of a multi-host sweep may find the manifest process 0 has just written; no
-            # chunk can be stored before every process has joined the first chunk's computation)
+        if not resume:
             raise SweepMismatchError(f"{out} already holds a sweep; resume it (resume=True, --resume) "
                                      "or choose another folder")
         if old.get("fingerprint") != fp:
@@ -334,8 +385,6 @@ def _prepare_folder(out: Path, resume: bool, fp: str, chunk_size: int, n: int, c
     if not resume and chunks.is_dir() and any(chunks.iterdir()):
         raise SweepMismatchError(f"{out} holds chunks of a sweep but no sweep.json; empty the folder, or resume "
                                  "(resume=True, --resume) to keep the chunks that belong to this sweep")
-    if jax.process_index() != 0:
-        return chunk_size
     (out / "chunks").mkdir(parents=True, exist_ok=True)
     _atomic_savez(out / "designs.npz", **designs, **{f"param_{k}": v for k, v in varied.items()})
     with atomic_open(manifest, "w") as fh:

@@ -128,3 +128,45 @@ def test_gradient_through_a_short_run_matches_finite_differences():
     fd = (float(f(0.3 + 1e-4)) - float(f(0.3 - 1e-4))) / 2e-4
     assert grad == pytest.approx(fd, rel=1e-5)
     assert grad > 0  # a stiffer spring deploys faster
+
+
+def test_default_time_step_per_joint_model_follows_its_convergence_study():
+    """The default dt of each joint model is the step of its committed time-step study at which every index
+    but the flexible latch-engagement F_max spike agrees with the finest step (independent reference: the run
+    at the finest dt of ``benchmarks/results/timestep_*.json``, ``benchmarks/timestep_convergence.py``)."""
+    import json
+    from pathlib import Path
+
+    from jaxarray.config import DEFAULT_DT
+
+    assert ja.Config().dt == DEFAULT_DT["clearance"] == 2e-5
+    assert ja.Config(joints="ideal").dt == DEFAULT_DT["ideal"] == 1e-4
+    assert ja.Config().replace(joints="ideal").dt == 1e-4  # a default dt follows the joint model
+    assert ja.Config(joints="ideal").replace(joints="clearance").dt == 2e-5
+    assert ja.Config(dt=5e-5).replace(joints="ideal").dt == 5e-5  # a chosen dt is kept
+    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    # (file, joints, {index: largest change from the finest step}), 2-4x the measured changes: times
+    # absolute [s] (measured <= 7.5e-5 ideal, 8e-5 clearance), the rest relative; F_max is left out for the
+    # flexible ideal system (its latch-engagement spike does not converge: 46 % apart) and held to the
+    # README's 10 % criterion on the flexible clearance system (6.9 % measured).
+    cases = [("timestep_flexible_ideal.json", "ideal", {"latch_time": 2e-4, "stabilization_time": 2e-4,
+                                                         "impulse_sum": 1.5e-3}),  # measured 4.4e-4
+             ("timestep_rigid_ideal.json", "ideal", {"latch_time": 2e-4, "stabilization_time": 2e-4,
+                                                      "impulse_sum": 3e-4, "max_contact_force": 6e-3}),  # 7.3e-5, 2e-3
+             ("timestep_flexible.json", "clearance", {"latch_time": 2e-4, "stabilization_time": 2e-4,
+                                                       "impulse_sum": 2e-4, "max_contact_force": 0.1}),  # 5.2e-5
+             ("timestep_rigid.json", "clearance", {"latch_time": 2e-4, "stabilization_time": 2e-4,
+                                                   "impulse_sum": 4e-3, "max_contact_force": 0.05})]  # 1.2e-3, 2.1e-2
+    for name, joints, limits in cases:
+        rows = json.loads((results / name).read_text())["rows"]
+        finest = min(r["dt"] for r in rows)
+        default = [r for r in rows if math.isclose(r["dt"], DEFAULT_DT[joints])]
+        ref = {(r["stiffness"], r["residual_preload_pi"]): r for r in rows if r["dt"] == finest}
+        assert default and len(ref) == len(default), name
+        for r in default:
+            f = ref[(r["stiffness"], r["residual_preload_pi"])]
+            assert r["status"] == 0 or r["status"] == f["status"], (name, r)
+            for index, limit in limits.items():
+                if math.isfinite(f[index]):
+                    scale = 1.0 if index.endswith("_time") else abs(f[index])
+                    assert abs(r[index] - f[index]) <= limit * scale, (name, index, r[index], f[index])

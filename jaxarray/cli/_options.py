@@ -9,16 +9,17 @@ import dataclasses
 import math
 import os
 import re
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..config import Config
+from ..config import DEFAULT_DT, Config
 from ..params import InvalidParameterError, Params
 from ..params_file import load_params
 
 __all__ = ["PARAM_UNITS", "MAX_DESIGN_STEPS", "MAX_OUTPUT_BYTES", "parse_angle", "parse_set", "number", "preload",
-           "value_range", "grid_shape", "name_list", "count", "add_model_options", "add_params_options",
+           "value_range", "grid_shape", "name_list", "count", "host_port", "add_model_options", "add_params_options",
            "add_allow_large", "base_params", "model_config", "check_work", "check_writable", "expected_errors",
            "one_line", "user_input"]
 
@@ -88,12 +89,17 @@ _PI_FORM = re.compile(
 def expected_errors() -> tuple[type[BaseException], ...]:
     """The errors that mean bad input or an unusable file (exit 2, one line); anything else is a bug and
     keeps its traceback. Subclasses count, e.g. ``ResultsFileError`` and ``SpecError`` (both
-    InvalidParameterError)."""
-    from ..optimize.archive import ArchiveError
-    from ..study import ReproduceMismatchError
+    InvalidParameterError). The error classes of the optimizer archive and the study count once their
+    module is loaded (an error of theirs cannot exist before): looking them up never imports evosax,
+    which takes seconds and starts a JAX backend."""
     from ..sweeps import SweepMismatchError
 
-    return (InvalidParameterError, SweepMismatchError, ReproduceMismatchError, ArchiveError, OSError)
+    found = [InvalidParameterError, SweepMismatchError, OSError]
+    for module, name in (("jaxarray.optimize.archive", "ArchiveError"),
+                         ("jaxarray.study.reproduce", "ReproduceMismatchError")):
+        if (cls := getattr(sys.modules.get(module), name, None)) is not None:
+            found.append(cls)
+    return tuple(found)
 
 
 def one_line(e: BaseException) -> str:
@@ -263,6 +269,22 @@ def count(name: str, minimum: int = 1) -> Callable[[str], int]:
     return convert
 
 
+def host_port(name: str) -> Callable[[str], str]:
+    """argparse type: ``HOST:PORT`` (a host name, IPv4 address or ``[IPv6]`` address; port 1-65535)."""
+    def convert(text: str) -> str:
+        host, sep, port = text.strip().rpartition(":")
+        if host.startswith("[") and host.endswith("]"):
+            valid_host = len(host) > 2
+        else:
+            valid_host = bool(re.fullmatch(r"[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?", host))
+        if not (sep and valid_host and port.isdigit() and 1 <= int(port) <= 65535):
+            raise argparse.ArgumentTypeError(f"{name} = {text!r} must be HOST:PORT with a port in 1..65535, "
+                                             "e.g. node001:12345 or 127.0.0.1:12345")
+        return f"{host}:{int(port)}"
+
+    return convert
+
+
 # ---------------------------------------------------------------- option groups
 
 def add_model_options(p: argparse.ArgumentParser) -> None:
@@ -276,9 +298,10 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
                         "revolute joints (default: %(default)s)")
     p.add_argument("--t-end", type=number("t_end"), default=c.t_end, metavar="S",
                    help="simulated time [s], > 0 (default: %(default)s)")
-    p.add_argument("--dt", type=number("dt"), default=c.dt, metavar="S",
-                   help="fixed integration time step [s], > 0 and <= output interval "
-                        "(default: %(default)s)")
+    p.add_argument("--dt", type=number("dt"), default=None, metavar="S",
+                   help="fixed integration time step [s], > 0 and <= output interval (default: "
+                        f"{DEFAULT_DT['clearance']:g} with clearance joints, {DEFAULT_DT['ideal']:g} with ideal "
+                        "joints, from the time-step studies)")
     p.add_argument("--output-interval", type=number("output_interval"), default=c.output_interval,
                    metavar="S",
                    help="sampling interval of the outputs [s], a whole number of steps, <= t_end "

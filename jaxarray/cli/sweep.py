@@ -17,7 +17,9 @@ from ._options import (
     base_params,
     check_work,
     check_writable,
+    count,
     grid_shape,
+    host_port,
     model_config,
     parse_angle,
     parse_set,
@@ -36,7 +38,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "sharded over every JAX device; each finished chunk is saved to OUT/chunks at once, so "
                     "an interrupted sweep (Ctrl-C) continues with --resume. At the end OUT holds "
                     "results.npz (designs, indices, status, parameters, config, version) and indices.csv. "
-                    "Several CPU devices: XLA_FLAGS=--xla_force_host_platform_device_count=N.",
+                    "Several CPU devices: XLA_FLAGS=--xla_force_host_platform_device_count=N. Several "
+                    "processes or machines (jax.distributed): start one copy per process with --coordinator, "
+                    "--num-processes and --process-id, or --distributed under SLURM (see "
+                    "experiments/slurm_sweep.sh); process 0 writes OUT and prints the summary.",
         epilog="Exit codes: 0 done (designs that failed are listed, not fatal), 2 invalid input, "
                "130 interrupted (finished chunks kept). Example: jaxarray sweep --system rigid --grid 5x5 "
                "--out sweeps/rigid; then jaxarray plot sweeps/rigid",
@@ -69,6 +74,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help="keep only the indices")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     add_allow_large(sw)
+    dist = sw.add_argument_group(
+        "several processes (jax.distributed)",
+        "Run one copy of the same command per process, each on its own devices (its local CPU devices, "
+        "XLA_FLAGS per process; one GPU per process under SLURM); the chunks are split over every process's "
+        "devices. Only process 0 reads and writes OUT, shows the progress and prints the summary; the others "
+        "print nothing on success. An error on any process stops them all (same message, same exit code).")
+    dist.add_argument("--coordinator", type=host_port("--coordinator"), metavar="HOST:PORT",
+                      help="address of process 0 and a free port there, the same for every process "
+                           "(with --num-processes and --process-id)")
+    dist.add_argument("--num-processes", type=count("--num-processes"), metavar="N",
+                      help="number of processes, >= 1")
+    dist.add_argument("--process-id", type=count("--process-id", minimum=0), metavar="I",
+                      help="this process's id, 0 .. N-1 (0 writes OUT)")
+    dist.add_argument("--distributed", action="store_true",
+                      help="take what is not given from the cluster environment jax.distributed detects "
+                           "(SLURM, Open MPI, ...), e.g. `srun jaxarray sweep --distributed ...`; never implied, so "
+                           "an ordinary run inside an allocation stays one process")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,8 +122,15 @@ def run(args: argparse.Namespace) -> int:
             vary, shape = (name, values), None
         keep_series = args.series if args.series is not None else designs.stiffness.shape[0] <= 100
         check_work(config, int(designs.stiffness.shape[0]), keep_series, args.allow_large)
-        check_writable(args.out, "--out", folder=True)
+        multi = _check_processes(args)
+        if not multi:
+            check_writable(args.out, "--out", folder=True)
+    from ..multihost import initialize, is_process_zero, on_process_zero
 
+    if multi:  # before any JAX computation: nothing above starts a backend
+        initialize(args.coordinator, args.num_processes, args.process_id, detect=args.distributed)
+        on_process_zero(lambda: check_writable(args.out, "--out", folder=True))  # only process 0 writes
+    first = is_process_zero()
     start = time.perf_counter()
     try:  # sweep() validates every value (and the chunk size) before it compiles or writes anything
         result = sweep(params, designs, config, out=args.out, resume=args.resume, chunk_size=args.chunk_size,
@@ -109,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
     except OSError as e:
         raise OSError(f"cannot write {e.filename or args.out}: {e.strerror or e}") from e
     except KeyboardInterrupt:
+        if not first:
+            return 130
         try:
             p = describe_progress(args.out)
             kept = f"{p['done']} of {p['total']} chunks are saved in {args.out}"
@@ -117,8 +148,23 @@ def run(args: argparse.Namespace) -> int:
         print(f"\ninterrupted: {kept}; rerun the same command with --resume to finish", file=sys.stderr)
         return 130
     wall = time.perf_counter() - start
-    _print_summary(result, args, vary, wall)
+    if first:
+        _print_summary(result, args, vary, wall)
     return 0
+
+
+def _check_processes(args: argparse.Namespace) -> bool:
+    """Whether this is one of several processes; refuses an incomplete or inconsistent set of the options."""
+    given = {"--coordinator": args.coordinator, "--num-processes": args.num_processes,
+             "--process-id": args.process_id}
+    missing = [name for name, v in given.items() if v is None]
+    if not args.distributed and 0 < len(missing) < 3:
+        raise ValueError(f"{', '.join(missing)} missing: give --coordinator, --num-processes and --process-id "
+                         "together, or add --distributed to take the rest from the cluster (SLURM, ...)")
+    if args.num_processes is not None and args.process_id is not None and args.process_id >= args.num_processes:
+        raise ValueError(f"--process-id = {args.process_id} must be in 0 .. {args.num_processes - 1} "
+                         f"(--num-processes = {args.num_processes})")
+    return args.distributed or not missing
 
 
 def _print_summary(result, args: argparse.Namespace, vary, wall: float) -> None:
