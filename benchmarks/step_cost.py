@@ -1,27 +1,32 @@
-"""Cost of the hot path: compile time, time per step for one design, and per design in a vmapped
-batch, for both systems and both joint types on the defaults (no timed unit tests: this script).
+"""Cost of the hot path: compile time, time per step for one design, and per design in vmapped
+batches (default 1, 25 and 100 designs), for both systems and both joint models on the defaults, each at
+its default time step (no timed unit tests: this script).
 
     python benchmarks/step_cost.py                 # 0.5 s horizons, times extrapolated to t_end = 8 s
     python benchmarks/step_cost.py --t-end 8       # the full deployment
-    python benchmarks/step_cost.py --only flexible-clearance --batch 25
+    python benchmarks/step_cost.py --only flexible-clearance --batch 25 100
 
-Also reports XLA's flop count of one step (cost analysis of the compiled single step) and the
-achieved rate, to say how far a step is from the arithmetic it really needs.
+Also reports XLA's flop count of a step and the achieved rate, to say how far a step is from the
+arithmetic it really needs. XLA's cost analysis counts a while-loop body once, so the count is that of a
+step with a single Newton iteration (every step takes at least 3): a lower bound, and so are the GFLOP/s.
+Memory per design: the compiled batch program's arguments, outputs and temporaries over the batch size.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
+import platform
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
 import jaxarray as ja
 from jaxarray.integrators import GeneralizedAlpha
+from jaxarray.results import write_json
 from jaxarray.simulate import simulate_unchecked, step_problem
 from jaxarray.system import ArraySystem
 
@@ -29,11 +34,12 @@ CASES = ["flexible-clearance", "flexible-ideal", "rigid-clearance", "rigid-ideal
 
 
 def _step_flops(config: ja.Config) -> float:
-    """XLA's flop estimate for one generalized-alpha step (single design)."""
+    """XLA's flop count of one generalized-alpha step with one Newton iteration (single design): a lower
+    bound of a real step's flops."""
     params, design = ja.Params(), ja.Design()
     system = ArraySystem(config)
-    integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations,
-                             max_iterations=config.newton_max_iterations, tol=config.newton_tol)
+    integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=1, max_iterations=1,
+                             tol=config.newton_tol)
     mech = system.initial_mechanism_state(params)
     prob = step_problem(system, params, design, mech)
     q0 = system.initial_coords(params)
@@ -45,7 +51,15 @@ def _step_flops(config: ja.Config) -> float:
     return float(cost.get("flops", float("nan")))
 
 
-def bench(case: str, t_end: float, batch: int, full_t_end: float) -> dict:
+def _memory_bytes(compiled) -> float:
+    m = compiled.memory_analysis()
+    if m is None:
+        return float("nan")
+    return float(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes)
+
+
+def bench(case: str, t_end: float, batches: list[int], full_t_end: float) -> dict:
+    """Compile and run times of one case, for one design and for each batch size."""
     system, joints = case.split("-")
     config = ja.Config(system=system, joints=joints, t_end=t_end)
     params = ja.Params()
@@ -58,28 +72,31 @@ def bench(case: str, t_end: float, batch: int, full_t_end: float) -> dict:
     jax.block_until_ready(compiled(0.25, 1.2 * math.pi))
     run_s = time.perf_counter() - t0
     step_us = run_s / config.n_steps * 1e6
-
-    ks = jnp.linspace(0.1, 0.5, batch)
-    ths = jnp.linspace(0.5, 2.5, batch) * math.pi
-    batched = jax.jit(jax.vmap(lambda k, th: simulate_unchecked(params, ja.Design(k, th), config)))
-    t0 = time.perf_counter()
-    bcompiled = batched.lower(ks, ths).compile()
-    bcompile_s = time.perf_counter() - t0
-    jax.block_until_ready(bcompiled(ks, ths))
-    t0 = time.perf_counter()
-    jax.block_until_ready(bcompiled(ks * 1.01, ths))
-    brun_s = time.perf_counter() - t0
-    per_design_step_us = brun_s / config.n_steps / batch * 1e6
-    full_steps = round(full_t_end / config.dt)
     flops = _step_flops(config)
+    full_steps = round(full_t_end / config.dt)
+    rows = []
+    for batch in batches:
+        ks = jnp.linspace(0.1, 0.5, batch)
+        ths = jnp.linspace(0.5, 2.5, batch) * math.pi
+        batched = jax.jit(jax.vmap(lambda k, th: simulate_unchecked(params, ja.Design(k, th), config)))
+        t0 = time.perf_counter()
+        bcompiled = batched.lower(ks, ths).compile()
+        bcompile_s = time.perf_counter() - t0
+        jax.block_until_ready(bcompiled(ks, ths))
+        t0 = time.perf_counter()
+        jax.block_until_ready(bcompiled(ks * 1.01, ths))
+        brun_s = time.perf_counter() - t0
+        per = brun_s / config.n_steps / batch * 1e6
+        rows.append(dict(batch=batch, compile_s=bcompile_s, per_design_step_us=per, speedup=step_us / per,
+                         run_full_s=per * batch * full_steps * 1e-6,
+                         achieved_gflops_lower_bound=flops / (per * 1e-6) / 1e9,
+                         memory_per_design_mib=_memory_bytes(bcompiled) / batch / 2**20,
+                         memory_per_design_note=f"measured at t_end = {t_end:g} s; the outputs grow with t_end"))
     return dict(
         case=case, dt=config.dt, steps_measured=config.n_steps, newton_iterations=config.newton_iterations,
-        compile_s=compile_s, step_us=step_us, batch=batch, batch_compile_s=bcompile_s,
-        batch_per_design_step_us=per_design_step_us, batch_speedup=step_us / per_design_step_us,
-        full_t_end=full_t_end, full_steps=full_steps,
-        single_run_full_s=step_us * full_steps * 1e-6,
-        batch_run_full_s=per_design_step_us * batch * full_steps * 1e-6,
-        step_flops=flops, achieved_gflops_single=flops / (step_us * 1e-6) / 1e9,
+        compile_s=compile_s, step_us=step_us, full_t_end=full_t_end, full_steps=full_steps,
+        single_run_full_s=step_us * full_steps * 1e-6, step_flops_lower_bound=flops,
+        achieved_gflops_single_lower_bound=flops / (step_us * 1e-6) / 1e9, batches=rows,
     )
 
 
@@ -87,23 +104,29 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--t-end", type=float, default=0.5, help="simulated horizon measured [s] (default 0.5)")
     ap.add_argument("--full-t-end", type=float, default=8.0, help="horizon the times are scaled to [s]")
-    ap.add_argument("--batch", type=int, default=25, help="designs in the vmapped batch (default 25)")
+    ap.add_argument("--batch", type=int, nargs="+", default=[1, 25, 100],
+                    help="designs per vmapped batch (default 1 25 100)")
     ap.add_argument("--only", choices=CASES, nargs="+", default=CASES)
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     print(f"jax {jax.__version__}, devices {jax.devices()}, cores {os.cpu_count()}", flush=True)
+    machine = {"jax": jax.__version__, "devices": [str(d) for d in jax.devices()], "cpu_count": os.cpu_count(),
+               "platform": platform.platform(), "load_average_at_start": os.getloadavg(),
+               "xla_flags": os.environ.get("XLA_FLAGS", "")}
     rows = []
     for case in args.only:
         r = bench(case, args.t_end, args.batch, args.full_t_end)
         rows.append(r)
         print(f"{case:20s} dt={r['dt']:.0e} compile {r['compile_s']:5.1f} s | one design {r['step_us']:7.1f} us/step"
-              f" | batch {r['batch']}: {r['batch_per_design_step_us']:6.1f} us/design-step"
-              f" ({r['batch_speedup']:.1f}x), compile {r['batch_compile_s']:5.1f} s"
-              f" | {r['full_t_end']:g} s run: one {r['single_run_full_s']:7.1f} s, batch {r['batch_run_full_s']:7.1f} s"
-              f" | {r['step_flops'] / 1e3:.0f} kflop/step = {r['achieved_gflops_single']:.2f} GFLOP/s", flush=True)
+              f" | >= {r['step_flops_lower_bound'] / 1e3:.0f} kflop/step", flush=True)
+        for b in r["batches"]:
+            print(f"    batch {b['batch']:4d}: {b['per_design_step_us']:6.1f} us/design-step ({b['speedup']:.1f}x),"
+                  f" compile {b['compile_s']:5.1f} s, {r['full_t_end']:g} s run {b['run_full_s']:7.1f} s,"
+                  f" >= {b['achieved_gflops_lower_bound']:.2f} GFLOP/s, {b['memory_per_design_mib']:.2f} MiB/design",
+                  flush=True)
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(rows, f, indent=1)
+        machine["load_average_at_end"] = os.getloadavg()
+        write_json(Path(args.out), {"machine": machine, "t_end": args.t_end, "cases": rows})
 
 
 if __name__ == "__main__":

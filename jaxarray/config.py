@@ -16,13 +16,17 @@ __all__ = ["Config", "DEFAULT_DT", "MAX_STEPS"]
 
 #: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
 _MULTIPLE_RTOL = 1e-9
-#: Default time step per joint model [s], from the time-step studies in ``benchmarks/results/timestep_*.json``
-#: (``benchmarks/timestep_convergence.py``). Clearance joints need the contact step: at 4e-5 s two of the
-#: three flexible check designs fail. Ideal joints have no contact: from 1e-4 s latch time, stabilization
-#: time and impulse sum move by at most 0.005 %, 0.003 % and 0.1 % down to 3e-5 s on both systems, and the
-#: rigid F_max by 1 %; the flexible F_max of the fastest design is a latch-engagement spike that no step
+#: Default time step per (system, joints) [s], from the time-step studies in ``benchmarks/results/timestep_*.json``
+#: (``benchmarks/timestep_convergence.py``) and a run of the whole 5 x 5 design box at that step. Clearance
+#: joints need the contact step: at 4e-5 s two of the three flexible check designs fail. Ideal joints have
+#: no contact: from 1e-4 s latch time, stabilization time and impulse sum move by at most 0.005 %, 0.003 %
+#: and 0.1 % down to 3e-5 s on both systems, and the rigid F_max by 1 %; but at 1e-4 s the flexible design
+#: (K, theta_r) = (0.4, 2 pi) fails at t = 1.39 s as hinge 1 meets its hook's corner (so does Exudyn at that
+#: step, ``benchmarks/results/exudyn_side_by_side.json``), so flexible ideal-joint runs take 5e-5 s, where
+#: every box design runs. The flexible F_max of the fastest design is a latch-engagement spike that no step
 #: studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 3e-5 s).
-DEFAULT_DT = {"clearance": 2.0e-5, "ideal": 1.0e-4}
+DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
+              ("flexible", "ideal"): 5.0e-5, ("rigid", "ideal"): 1.0e-4}
 #: Most time steps one run may take (1e9 steps of 2e-5 s is 5.5 hours of simulated time).
 MAX_STEPS = 10**9
 
@@ -52,9 +56,10 @@ class Config:
     joints: ``"clearance"`` (journal-bearing contact) or ``"ideal"`` (pinned revolute joints).
     n_panels: panels in the chain (seed: 2). n_elements: ANCF elements per panel (seed: 5).
     t_end: simulated time [s], a whole number of output intervals. dt: fixed time step [s], a whole
-    fraction of the output interval; ``None`` (the default) takes :data:`DEFAULT_DT` of the joint model
-    (2e-5 s with clearance joints, 1e-4 s with ideal joints), and :meth:`replace` of ``joints`` carries a
-    dt left at its model default over to the new model's default. output_interval: sampling interval
+    fraction of the output interval; ``None`` (the default) takes :data:`DEFAULT_DT` of the model
+    (2e-5 s with clearance joints; with ideal joints 5e-5 s flexible, 1e-4 s rigid), and
+    :meth:`replace` of ``system`` or ``joints`` carries a dt left at its model default over to the new
+    model's default. output_interval: sampling interval
     of the outputs [s]; the iteration matrix is refreshed once per output interval. Values that are
     not whole multiples (to 1e-9) are refused with the nearest valid ones, so the outputs are
     sampled where their times say.
@@ -98,7 +103,7 @@ class Config:
         if self.joints not in ("clearance", "ideal"):
             raise InvalidParameterError(f"joints = {self.joints!r} must be 'clearance' or 'ideal'")
         if self.dt is None:
-            object.__setattr__(self, "dt", DEFAULT_DT[self.joints])
+            object.__setattr__(self, "dt", DEFAULT_DT[self.system, self.joints])
         for name, allowed in (("ccl", ("linear", "cables")), ("settle_angle", ("chord", "hinge", "absolute")),
                               ("settle_measure", ("lock", "final", "window"))):
             if getattr(self, name) not in allowed:
@@ -149,7 +154,8 @@ class Config:
         return self.n_outputs * self.steps_per_output
 
     def replace(self, **changes) -> "Config":
-        """A copy with ``changes``; a dt at the old joint model's default follows a change of ``joints``."""
-        if "joints" in changes and "dt" not in changes and self.dt == DEFAULT_DT[self.joints]:
+        """A copy with ``changes``; a dt at the old model's default follows a change of ``system`` or ``joints``."""
+        if ({"system", "joints"} & set(changes) and "dt" not in changes
+                and self.dt == DEFAULT_DT[self.system, self.joints]):
             changes["dt"] = None
         return dataclasses.replace(self, **changes)

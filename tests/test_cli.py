@@ -246,7 +246,9 @@ def test_console_script_help():
                    "--output-interval", "--json", "--save", "--plot", "--set"):
         assert option in text, option
     for unit in ("[N m/rad]", "[rad]", "[s]", "1.5pi", "default: 0.2", "default: 8.0", "default: 1pi",
-                 "default: flexible", "default: clearance", f"default: {jaxarray.Config().dt}"):
+                 "default: flexible", "default: clearance", f"{jaxarray.Config().dt:g} with clearance joints",
+                 f"ideal joints {jaxarray.Config(joints='ideal').dt:g} flexible",
+                 f"{jaxarray.Config(system='rigid', joints='ideal').dt:g} rigid"):
         assert unit in text, unit
     assert "Traceback" not in sim.stderr
 

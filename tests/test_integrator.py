@@ -130,8 +130,8 @@ def test_gradient_through_a_short_run_matches_finite_differences():
     assert grad > 0  # a stiffer spring deploys faster
 
 
-def test_default_time_step_per_joint_model_follows_its_convergence_study():
-    """The default dt of each joint model is the step of its committed time-step study at which every index
+def test_default_time_step_per_model_follows_its_convergence_study():
+    """The default dt of each (system, joints) is a step of its committed time-step study at which every index
     but the flexible latch-engagement F_max spike agrees with the finest step (independent reference: the run
     at the finest dt of ``benchmarks/results/timestep_*.json``, ``benchmarks/timestep_convergence.py``)."""
     import json
@@ -139,28 +139,37 @@ def test_default_time_step_per_joint_model_follows_its_convergence_study():
 
     from jaxarray.config import DEFAULT_DT
 
-    assert ja.Config().dt == DEFAULT_DT["clearance"] == 2e-5
-    assert ja.Config(joints="ideal").dt == DEFAULT_DT["ideal"] == 1e-4
-    assert ja.Config().replace(joints="ideal").dt == 1e-4  # a default dt follows the joint model
+    assert ja.Config().dt == DEFAULT_DT["flexible", "clearance"] == 2e-5
+    assert ja.Config(system="rigid").dt == 2e-5
+    assert ja.Config(joints="ideal").dt == DEFAULT_DT["flexible", "ideal"] == 5e-5
+    assert ja.Config(system="rigid", joints="ideal").dt == DEFAULT_DT["rigid", "ideal"] == 1e-4
+    assert ja.Config().replace(joints="ideal").dt == 5e-5  # a default dt follows the model
+    assert ja.Config(joints="ideal").replace(system="rigid").dt == 1e-4
     assert ja.Config(joints="ideal").replace(joints="clearance").dt == 2e-5
-    assert ja.Config(dt=5e-5).replace(joints="ideal").dt == 5e-5  # a chosen dt is kept
+    assert ja.Config(dt=5e-5).replace(joints="ideal", system="rigid").dt == 5e-5  # a chosen dt is kept
     results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
-    # (file, joints, {index: largest change from the finest step}), 2-4x the measured changes: times
-    # absolute [s] (measured <= 7.5e-5 ideal, 8e-5 clearance), the rest relative; F_max is left out for the
-    # flexible ideal system (its latch-engagement spike does not converge: 46 % apart) and held to the
-    # README's 10 % criterion on the flexible clearance system (6.9 % measured).
-    cases = [("timestep_flexible_ideal.json", "ideal", {"latch_time": 2e-4, "stabilization_time": 2e-4,
-                                                         "impulse_sum": 1.5e-3}),  # measured 4.4e-4
-             ("timestep_rigid_ideal.json", "ideal", {"latch_time": 2e-4, "stabilization_time": 2e-4,
-                                                      "impulse_sum": 3e-4, "max_contact_force": 6e-3}),  # 7.3e-5, 2e-3
-             ("timestep_flexible.json", "clearance", {"latch_time": 2e-4, "stabilization_time": 2e-4,
-                                                       "impulse_sum": 2e-4, "max_contact_force": 0.1}),  # 5.2e-5
-             ("timestep_rigid.json", "clearance", {"latch_time": 2e-4, "stabilization_time": 2e-4,
-                                                   "impulse_sum": 4e-3, "max_contact_force": 0.05})]  # 1.2e-3, 2.1e-2
-    for name, joints, limits in cases:
+    # (file, model, {index: largest change from the finest step}), 2-4x the measured changes: times absolute
+    # [s], the rest relative; F_max is left out for the flexible ideal system (its latch-engagement spike does
+    # not converge: 33 % apart at 5e-5 s) and held to the README's 10 % criterion on the flexible clearance
+    # system (6.9 % measured).
+    cases = [
+        # measured: T_l 2.5e-5 s, T_s 2.5e-5 s, impulse 1.0e-4
+        ("timestep_flexible_ideal.json", ("flexible", "ideal"),
+         {"latch_time": 1e-4, "stabilization_time": 1e-4, "impulse_sum": 4e-4}),
+        # measured: T_l 7.5e-5 s, T_s 7.5e-5 s, impulse 7.3e-5, F_max 2e-3
+        ("timestep_rigid_ideal.json", ("rigid", "ideal"),
+         {"latch_time": 2e-4, "stabilization_time": 2e-4, "impulse_sum": 3e-4, "max_contact_force": 6e-3}),
+        # measured: T_l 1e-5 s, T_s 1e-5 s, impulse 5.2e-5, F_max 6.9e-2
+        ("timestep_flexible.json", ("flexible", "clearance"),
+         {"latch_time": 5e-5, "stabilization_time": 5e-5, "impulse_sum": 2e-4, "max_contact_force": 0.1}),
+        # measured: T_l 8e-5 s, T_s 3e-5 s, impulse 1.2e-3, F_max 2.1e-2
+        ("timestep_rigid.json", ("rigid", "clearance"),
+         {"latch_time": 2e-4, "stabilization_time": 1e-4, "impulse_sum": 4e-3, "max_contact_force": 0.05}),
+    ]
+    for name, model, limits in cases:
         rows = json.loads((results / name).read_text())["rows"]
         finest = min(r["dt"] for r in rows)
-        default = [r for r in rows if math.isclose(r["dt"], DEFAULT_DT[joints])]
+        default = [r for r in rows if math.isclose(r["dt"], DEFAULT_DT[model])]
         ref = {(r["stiffness"], r["residual_preload_pi"]): r for r in rows if r["dt"] == finest}
         assert default and len(ref) == len(default), name
         for r in default:

@@ -269,3 +269,38 @@ def test_cli_sensitivity_prints_the_gradients_as_json(capsys):
     assert out == ref["gradient"]
     assert main(["sensitivity", *opts, "--wrt", "stiffnes"]) == 2  # the last --wrt wins
     assert "stiffnes" in capsys.readouterr().err
+
+
+# The default system (flexible panels, calibrated preset) through both latches: lock angles 0.05 pi, 0.1 pi
+# latch at ~0.74 s. (K, theta_r) = (0.3, 1.5 pi).
+FLEX = ja.Params(lock_angle=(0.05 * math.pi, 0.1 * math.pi))
+FLEX_K, FLEX_THETA = 0.3, 1.5 * math.pi
+
+
+@pytest.mark.parametrize("joints, t_end, tight, wide", [
+    # measured |AD - FD| / |FD| at the default dt: ideal (5e-5 s) tight 3.7e-10, wide 9.4e-3 (1.1e-2 at dt
+    # 1e-4, 2.0e-3 at 2e-5); clearance (2e-5 s) tight 2.9e-5, wide 1.77e-2
+    ("ideal", 0.8, 2e-9, 3e-2),
+    ("clearance", 0.76, 1e-4, 5e-2),
+])
+def test_flexible_latch_time_ad_against_central_differences(joints, t_end, tight, wide):
+    """Forward-mode AD of the smooth latch time on the flexible system, both joint models, against central
+    differences of the same index (sensitivity_map: one vmapped call over K0 and K0 (1 +- h)).
+
+    h = 1e-6 K0 moves no latch event across a time step, so it differentiates the same piece of the discrete
+    map as AD: agreement to the differences' own error. h = 1e-3 K0 moves hinge 2's latching over ~20 steps and
+    also sees the jumps of the discrete map where a latch switch crosses a step boundary (the stop acts from
+    the step after its angle is passed), which AD cannot: their share shrinks with dt (docs/sensitivity.md,
+    "Latch-time AD against differences"), so the wide bound is the time-step error of the sensitivity."""
+    from jaxarray.sensitivity import sensitivity_map
+
+    config = ja.Config(system="flexible", joints=joints, t_end=t_end)
+    ks = [FLEX_K * (1 + s) for s in (0.0, 1e-6, -1e-6, 1e-3, -1e-3)]
+    m = sensitivity_map(FLEX, config, ks, [FLEX_THETA], wrt=("stiffness",))
+    latch = np.asarray(m.values[:, 0, 0])
+    assert np.all(np.isfinite(latch)) and 0.7 < latch[0] < t_end - 0.01
+    ad = float(m.jacobian[0, 0, 0, 0])
+    fd_tight = (latch[1] - latch[2]) / (2e-6 * FLEX_K)
+    fd_wide = (latch[3] - latch[4]) / (2e-3 * FLEX_K)
+    assert abs(ad - fd_tight) <= tight * abs(fd_tight), (ad, fd_tight)
+    assert abs(ad - fd_wide) <= wide * abs(fd_wide), (ad, fd_wide)

@@ -299,9 +299,10 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--t-end", type=number("t_end"), default=c.t_end, metavar="S",
                    help="simulated time [s], > 0 (default: %(default)s)")
     p.add_argument("--dt", type=number("dt"), default=None, metavar="S",
-                   help="fixed integration time step [s], > 0 and <= output interval (default: "
-                        f"{DEFAULT_DT['clearance']:g} with clearance joints, {DEFAULT_DT['ideal']:g} with ideal "
-                        "joints, from the time-step studies)")
+                   help="fixed integration time step [s], > 0 and <= output interval (default, from the "
+                        f"time-step studies: {DEFAULT_DT['flexible', 'clearance']:g} with clearance joints; with "
+                        f"ideal joints {DEFAULT_DT['flexible', 'ideal']:g} flexible, {DEFAULT_DT['rigid', 'ideal']:g} "
+                        "rigid)")
     p.add_argument("--output-interval", type=number("output_interval"), default=c.output_interval,
                    metavar="S",
                    help="sampling interval of the outputs [s], a whole number of steps, <= t_end "
