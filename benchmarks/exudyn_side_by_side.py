@@ -47,7 +47,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import re
 import resource
 import sys
@@ -58,6 +57,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from machine import machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "exudyn_side_by_side.json"
@@ -501,27 +501,15 @@ def compare(ex: ExudynRun, ref: dict[str, Any], t_end: float) -> dict[str, Any]:
                 at_times=rows)
 
 
-def machine_info() -> dict[str, Any]:
-    """CPU, load, versions of Python, JAX and Exudyn."""
+def exudyn_machine_info() -> dict[str, Any]:
+    """:func:`machine.machine_info` plus the CPU affinity and the jaxarray, Exudyn and cache settings."""
     import exudyn
     import jax
-    import jaxlib
 
     import jaxarray
 
-    model = ""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            model = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), "")
-    except OSError:
-        pass
-    return dict(cpu_count=os.cpu_count(), cpus_usable=len(os.sched_getaffinity(0)),
-                cpu_affinity=sorted(os.sched_getaffinity(0)), cpu_model=model,
-                load_average_at_start=list(os.getloadavg()), platform=platform.platform(),
-                python=platform.python_version(), jax=jax.__version__, jaxlib=jaxlib.__version__,
-                jaxarray=jaxarray.__version__, exudyn=exudyn.__version__, backend=jax.default_backend(),
-                devices=[str(d) for d in jax.devices()], xla_flags=os.environ.get("XLA_FLAGS", ""),
-                jax_compilation_cache_dir=jax.config.jax_compilation_cache_dir)
+    return machine_info(cpu_affinity=sorted(os.sched_getaffinity(0)), jaxarray=jaxarray.__version__,
+                        exudyn=exudyn.__version__, jax_compilation_cache_dir=jax.config.jax_compilation_cache_dir)
 
 
 def _parse_design(text: str) -> tuple[float, float]:
@@ -612,7 +600,7 @@ def main(argv: list[str] | None = None) -> int:
     data: dict[str, Any] = dict(
         benchmark="exudyn_side_by_side", issue="14 item 3", started=time.strftime("%Y-%m-%d %H:%M:%S %Z"),
         command=" ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
-        machine=machine_info(),
+        machine=exudyn_machine_info(),
         settings=dict(t_end=t_end, exudyn_dt=args.dt, jax_dts=jax_dts, params=preset, params_values=params.as_dict(),
                       system="flexible", joints="ideal", n_elements=5, rho_inf=0.8, grid=list(grid),
                       exudyn=dict(integrator="generalized-alpha, index-3 constraints, fixed step (adaptiveStep off)",

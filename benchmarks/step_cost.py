@@ -17,12 +17,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+from machine import machine_info
 
 import jaxarray as ja
 from jaxarray.integrators import GeneralizedAlpha
@@ -110,9 +110,7 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     print(f"jax {jax.__version__}, devices {jax.devices()}, cores {os.cpu_count()}", flush=True)
-    machine = {"jax": jax.__version__, "devices": [str(d) for d in jax.devices()], "cpu_count": os.cpu_count(),
-               "platform": platform.platform(), "load_average_at_start": os.getloadavg(),
-               "xla_flags": os.environ.get("XLA_FLAGS", "")}
+    machine = machine_info()
     rows = []
     for case in args.only:
         r = bench(case, args.t_end, args.batch, args.full_t_end)
@@ -125,7 +123,7 @@ def main() -> None:
                   f" >= {b['achieved_gflops_lower_bound']:.2f} GFLOP/s, {b['memory_per_design_mib']:.2f} MiB/design",
                   flush=True)
     if args.out:
-        machine["load_average_at_end"] = os.getloadavg()
+        machine["load_average_at_end"] = list(os.getloadavg())
         write_json(Path(args.out), {"machine": machine, "t_end": args.t_end, "cases": rows})
 
 

@@ -27,13 +27,14 @@ import argparse
 import json
 import math
 import os
-import platform
 import re
 import resource
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from machine import machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
 SYSTEMS = ("flexible", "rigid")
@@ -178,23 +179,6 @@ def bench_devices(system: str, nd: int, args) -> dict:
         return base | dict(status=f"failed (exit {p.returncode}): " + " | ".join(tail),
                            process_s=time.perf_counter() - t0)
     return json.loads(lines[-1]) | dict(process_s=time.perf_counter() - t0)
-
-
-def machine_info() -> dict:
-    import jax
-    import jaxlib
-
-    model = ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            model = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), "")
-    except OSError:
-        pass
-    return dict(cpu_count=os.cpu_count(), cpus_usable=len(os.sched_getaffinity(0)), cpu_model=model,
-                load_average_at_start=list(os.getloadavg()), platform=platform.platform(),
-                python=platform.python_version(), jax=jax.__version__, jaxlib=jaxlib.__version__,
-                backend=jax.default_backend(), devices=[str(d) for d in jax.devices()],
-                xla_flags=os.environ.get("XLA_FLAGS", ""))
 
 
 def _f(x, fmt: str) -> str:
