@@ -112,7 +112,7 @@ from jaxarray.sensitivity import _jacobian_fn, _settings
 from jaxarray.simulate import simulate_unchecked
 what, system, t_end = sys.argv[1], sys.argv[2], float(sys.argv[3])
 widths = json.loads(sys.argv[4])
-config = ja.Config(system=system, joints="clearance", t_end=t_end, newton_max_iterations=3)
+config = ja.Config(system=system, joints="clearance", t_end=t_end, newton_iterations=3, newton_max_iterations=3)
 params, design = ja.Params(**widths), ja.Design(0.4, 2 * 3.141592653589793)
 x = jnp.array([0.4, 2 * 3.141592653589793])
 settings = _settings(1e-3, 1e-4, 1e-3)
@@ -133,7 +133,7 @@ print(json.dumps({"compile_s": tc, "run_s": tr, "maxrss_MiB": resource.getrusage
 
 def compiled_memory(system: str, t_end: float, widths: dict, mode: str, checkpoint: bool) -> dict:
     """XLA's memory analysis of the compiled gradient program (compiled, not run)."""
-    config = ja.Config(system=system, joints="clearance", t_end=t_end, newton_max_iterations=3)
+    config = ja.Config(system=system, joints="clearance", t_end=t_end, newton_iterations=3, newton_max_iterations=3)
     f = jax.jit(_jacobian_fn(config, WRT, mode, checkpoint))
     args = (ja.Params(**widths), ja.Design(0.4, 2 * math.pi), jnp.array([0.4, 2 * math.pi]),
             _settings(1e-3, 1e-4, 1e-3))

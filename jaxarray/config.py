@@ -65,7 +65,11 @@ class Config:
     sampled where their times say.
     rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping).
     newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
-    most a step may take while its last correction stays above newton_tol.
+    most a step may take while its last correction stays above newton_stop_tol.
+    newton_stop_tol: a step stops iterating once its last correction of every coordinate is at most
+    this (m for positions, - for slopes). The default 1e-9 takes 1.01-1.13 iterations per step on average
+    and moves no index beyond its time-step error against three fixed iterations
+    (``benchmarks/results/newton_iterations.json``).
     newton_tol: largest accepted last Newton correction of a coordinate (m for positions, - for
     slopes); a step above it, or a non-finite state, marks the run as failed. Friction stick-slip
     transitions can hold Newton in a 2-cycle of ~5e-7 in a slope coordinate, and latch stop/hook contacts
@@ -89,9 +93,10 @@ class Config:
     dt: float | None = None
     output_interval: float = 1.0e-3
     rho_inf: float = 0.8
-    newton_iterations: int = 3
+    newton_iterations: int = 1
     newton_max_iterations: int = 20
     newton_tol: float = 1.0e-5
+    newton_stop_tol: float = 1.0e-9
     gauss_points: int = 5
     ccl: Literal["linear", "cables"] = "linear"
     settle_angle: Literal["chord", "hinge", "absolute"] = "chord"
@@ -108,7 +113,7 @@ class Config:
                               ("settle_measure", ("lock", "final", "window"))):
             if getattr(self, name) not in allowed:
                 raise InvalidParameterError(f"{name} = {getattr(self, name)!r} must be one of {allowed}")
-        for name in ("t_end", "dt", "output_interval", "newton_tol"):
+        for name in ("t_end", "dt", "output_interval", "newton_tol", "newton_stop_tol"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidParameterError(f"{name} = {v!r} must be a finite number > 0")

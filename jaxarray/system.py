@@ -287,20 +287,23 @@ class ArraySystem(eqx.Module):
         block = jax.scipy.linalg.block_diag
         return f, block(*jx, ht), block(*jxd, htd)
 
+    def _stacked(self, x) -> Array:
+        """The panels' coordinates as rows ``(n_panels, panel.n_coords)`` (the panels are identical, so
+        their forces are one vmapped evaluation, not one set of kernels per panel)."""
+        return x[NCFHub.n_coords:].reshape(self.n_hinges, self.panels[0].n_coords)
+
     def internal_force(self, q, v, params: Params) -> Float[Array, " n"]:
-        parts = [jnp.zeros(4)]
-        parts += [p.internal_force(self.panel_coords(q, k), self.panel_coords(v, k), params)
-                  for k, p in enumerate(self.panels)]
-        return jnp.concatenate(parts)
+        panel = self.panels[0]
+        f = jax.vmap(lambda qk, vk: panel.internal_force(qk, vk, params))(self._stacked(q), self._stacked(v))
+        return jnp.concatenate([jnp.zeros(NCFHub.n_coords), f.reshape(-1)])
 
     def internal_jacobians(self, q, v, params: Params) -> tuple[Array, Array]:
         """Block-diagonal (K, C) of the bodies' internal forces."""
-        ks, cs = [jnp.zeros((4, 4))], [jnp.zeros((4, 4))]
-        for k, p in enumerate(self.panels):
-            kk, ck = p.internal_jacobians(self.panel_coords(q, k), self.panel_coords(v, k), params)
-            ks.append(kk)
-            cs.append(ck)
-        return jax.scipy.linalg.block_diag(*ks), jax.scipy.linalg.block_diag(*cs)
+        panel = self.panels[0]
+        ks, cs = jax.vmap(lambda qk, vk: panel.internal_jacobians(qk, vk, params))(self._stacked(q), self._stacked(v))
+        zero = jnp.zeros((NCFHub.n_coords, NCFHub.n_coords))
+        block = jax.scipy.linalg.block_diag
+        return block(zero, *ks), block(zero, *cs)
 
     def mechanism_output(self, q, v, state: MechanismState, params: Params, design: Design):
         """Mechanism forces and recorded quantities at (q, v)."""

@@ -76,7 +76,7 @@ NO_MODEL_ROW = {
     "ccl_pulley_radius", "ccl_pretension",
     # Config: model choices and numerical settings
     "system", "joints", "n_panels", "t_end", "dt", "output_interval", "newton_iterations", "newton_max_iterations",
-    "newton_tol", "gauss_points", "ccl", "settle_angle", "settle_measure",
+    "newton_tol", "newton_stop_tol", "gauss_points", "ccl", "settle_angle", "settle_measure",
 }
 TABLES = {"Params": ("(`jaxarray.Params`)", ja.Params), "Config": ("(`jaxarray.Config`)", ja.Config),
           "Design": ("(`jaxarray.Design`)", ja.Design)}

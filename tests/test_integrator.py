@@ -117,7 +117,7 @@ def test_gradient_through_a_short_run_matches_finite_differences():
     (24 s, mostly compiling the reverse pass); tests/test_sensitivity.py checks forward and reverse
     mode against finite differences by default."""
     config = ja.Config(system="rigid", joints="ideal", t_end=0.02, dt=1e-3, output_interval=1e-2,
-                       newton_max_iterations=3)
+                       newton_iterations=3, newton_max_iterations=3)
     params = ja.Params()
 
     def theta1(k):

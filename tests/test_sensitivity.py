@@ -31,8 +31,8 @@ BASE = load_params("model")[0].replace(lock_angle=(0.01 * math.pi, 0.02 * math.p
 # docs/sensitivity.md), the friction, latch and hysteresis corners 1000x, 1000x and 100x the defaults.
 WIDE = BASE.replace(contact_width=5e-6, normal_epsilon=1e-7, friction_width=1e-2, latch_width=1e-2,
                     hysteresis_width=1e-1)
-IDEAL = ja.Config(system="rigid", joints="ideal", t_end=0.3, newton_max_iterations=3)
-CLEARANCE = ja.Config(system="rigid", joints="clearance", t_end=0.3, newton_max_iterations=3)
+IDEAL = ja.Config(system="rigid", joints="ideal", t_end=0.3, newton_iterations=3, newton_max_iterations=3)
+CLEARANCE = ja.Config(system="rigid", joints="clearance", t_end=0.3, newton_iterations=3, newton_max_iterations=3)
 WRT_IDEAL = ("stiffness", "residual_preload", "latch_stiffness")
 WRT_CLEARANCE = ("stiffness", "residual_preload")
 
@@ -278,9 +278,10 @@ FLEX_K, FLEX_THETA = 0.3, 1.5 * math.pi
 
 
 @pytest.mark.parametrize("joints, t_end, tight, wide", [
-    # measured |AD - FD| / |FD| at the default dt: ideal (5e-5 s) tight 3.7e-10, wide 9.4e-3 (1.1e-2 at dt
-    # 1e-4, 2.0e-3 at 2e-5); clearance (2e-5 s) tight 2.9e-5, wide 1.77e-2
-    ("ideal", 0.8, 2e-9, 3e-2),
+    # measured |AD - FD| / |FD| at the default dt: ideal (5e-5 s) tight 2.6e-9 (3.7e-10 with three fixed Newton
+    # iterations: the adaptive stop at 1e-9 leaves the primal's differences that much off the tangent), wide
+    # 9.4e-3 (1.1e-2 at dt 1e-4, 2.0e-3 at 2e-5); clearance (2e-5 s) tight 2.9e-5, wide 1.82e-2
+    ("ideal", 0.8, 1e-8, 3e-2),
     ("clearance", 0.76, 1e-4, 5e-2),
 ])
 def test_flexible_latch_time_ad_against_central_differences(joints, t_end, tight, wide):

@@ -13,7 +13,10 @@ as amplified by the dynamics:
   torque peaks at the latch impact: MULTIPLIER_RTOL (measured: F_max 2e-7, impulse 1.4e-10, lock
   torque 1.4e-10 flexible, 1e-11 rigid);
 - with clearance joints the impact peaks (F_max, impulse, lock torque) are chaotic: a relative
-  change of 1e-14 in K moves F_max by ~1e-4 (test_peaks_are_roundoff_sensitive): CHAOS_RTOL.
+  change of 1e-14 in K moves F_max by ~1e-4 (test_peaks_are_roundoff_sensitive): CHAOS_RTOL. The
+  adaptive Newton stop (``newton_stop_tol``) turns round-off into differences of up to ~1e-10 m where it
+  flips a step's iteration count, so F_max, the most sensitive, gets FMAX_CHAOS_RTOL (measured 6.1e-3
+  for one rigid design, batched in 2s against separate runs; within CHAOS_RTOL with three fixed iterations).
 """
 
 import csv
@@ -43,6 +46,7 @@ DESIGNS = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))
 CONFIGS = {s: ja.Config(system=s, t_end=1.2) for s in ("rigid", "flexible")}
 IDEAL = {s: ja.Config(system=s, joints="ideal", t_end=1.2) for s in ("rigid", "flexible")}
 CHAOS_RTOL = 2e-3
+FMAX_CHAOS_RTOL = 2e-2
 MULTIPLIER_RTOL = 1e-6
 SMOOTH = ("latch_time", "stabilization_time")
 CLI_CASE = ["--grid", "2x2", "--stiffness-range", "0.3", "0.5", "--preload-range", "1.5pi", "2.5pi",
@@ -116,6 +120,8 @@ def _assert_indices(a: dict, b: dict, joints: str, rows=slice(None)):
             rtol = 1e-10
         elif joints == "ideal":
             rtol = MULTIPLIER_RTOL
+        elif name == "max_contact_force":
+            rtol = FMAX_CHAOS_RTOL
         else:
             rtol = CHAOS_RTOL
         _assert_same(np.asarray(a[name])[rows], np.asarray(b[name])[rows], rtol=rtol, name=name)

@@ -104,14 +104,32 @@ class ANCFPanel(AbstractPanel):
         return q[-4:-2], q[-2:]
 
     def _element_force(self, e, ev, params: Params):
+        """Elastic and Kelvin-Voigt damping force of one element [N]: ``-sum_g w_g l (N_g deps_g/de +
+        M_g dkappa_g/de)`` with ``N = EA (eps + eta eps_dot)``, ``M = EI (kappa + eta kappa_dot)``, in closed
+        form: ``deps = r_x . dr_x`` and, with ``g = |r_x|^2``, ``dkappa = (dr_x x r_xx + r_x x dr_xx) / g^1.5
+        - 3 kappa (r_x . dr_x) / g`` (the gradient of :func:`element_strains`; ~2x faster than its autodiff
+        vjp inside the step, equal to it to round-off)."""
         _, ea, ei, l = self._section(params)
-        _, w = _gauss01(self.n_gauss)
-        strains = lambda x: element_strains(x, l, self.n_gauss)  # noqa: E731
-        (eps, kap), (deps, dkap) = jax.jvp(strains, (e,), (ev,))
-        eta = params.panel_damping
-        sig = (jnp.asarray(w) * l * ea * (eps + eta * deps), jnp.asarray(w) * l * ei * (kap + eta * dkap))
-        _, vjp = jax.vjp(strains, e)
-        return -vjp(sig)[0]
+        xi, w = _gauss01(self.n_gauss)
+        _, ds, dds = shape_functions(jnp.asarray(xi), l)
+        d1, d2 = ds / l, dds / l**2                                          # d/dx, d^2/dx^2 (g, 4)
+        nodes, vel = e.reshape(4, 2), ev.reshape(4, 2)
+        rx, rxx, vx, vxx = d1 @ nodes, d2 @ nodes, d1 @ vel, d2 @ vel         # (g, 2)
+        g = rx[:, 0] ** 2 + rx[:, 1] ** 2
+        eps, eps_dot = 0.5 * (g - 1.0), rx[:, 0] * vx[:, 0] + rx[:, 1] * vx[:, 1]
+        cross = rx[:, 0] * rxx[:, 1] - rx[:, 1] * rxx[:, 0]
+        cross_dot = vx[:, 0] * rxx[:, 1] - vx[:, 1] * rxx[:, 0] + rx[:, 0] * vxx[:, 1] - rx[:, 1] * vxx[:, 0]
+        inv15 = g ** -1.5
+        kappa = cross * inv15
+        kappa_dot = (cross_dot - 3.0 * cross * eps_dot / g) * inv15
+        eta, wl = params.panel_damping, jnp.asarray(w) * l
+        n_ = wl * ea * (eps + eta * eps_dot)
+        m_ = wl * ei * (kappa + eta * kappa_dot)
+        dk_rx = jnp.stack([rxx[:, 1], -rxx[:, 0]], -1) * inv15[:, None] - (3.0 * kappa / g)[:, None] * rx
+        dk_rxx = jnp.stack([-rx[:, 1], rx[:, 0]], -1) * inv15[:, None]
+        a = n_[:, None] * rx + m_[:, None] * dk_rx                            # dU/dr_x per Gauss point
+        b = m_[:, None] * dk_rxx                                             # dU/dr_xx
+        return -(d1.T @ a + d2.T @ b).reshape(8)
 
     @staticmethod
     def _elements(x):

@@ -79,10 +79,11 @@ class GeneralizedAlpha(eqx.Module):
     """Fixed-step generalized-alpha with modified Newton iterations.
 
     Every step takes ``iterations`` Newton iterations, then continues (up to ``max_iterations`` in
-    all) only while the last correction exceeds ``tol``. Under ``vmap`` the extra iterations run
-    for the whole batch while any member needs them, so the fixed count is chosen to be enough
-    for almost every step. With ``max_iterations == iterations`` the loop is a ``lax.scan``, so
-    reverse-mode gradients through a step exist (a ``while_loop`` supports forward mode only).
+    all) only while the last correction exceeds ``tol``. The predictor (``a_{n+1} = a_n``) is so close
+    at small steps that one iteration usually meets a tight ``tol``; under ``vmap`` extra iterations run
+    for the whole batch while any member needs them (converged members are held). With
+    ``max_iterations == iterations`` the loop is a ``lax.scan``, so reverse-mode gradients through a step
+    exist (a ``while_loop`` supports forward mode only).
     """
 
     h: float = eqx.field(static=True)
