@@ -64,12 +64,13 @@ def bench(case: str, t_end: float, batches: list[int], full_t_end: float) -> dic
     config = ja.Config(system=system, joints=joints, t_end=t_end)
     params = ja.Params()
     single = jax.jit(lambda k, th: simulate_unchecked(params, ja.Design(k, th), config))
+    # the design of the batch of 1 below (K = 0.1, theta_r = 0.5 pi, timed at K 1 % higher), so the two compare
     t0 = time.perf_counter()
-    compiled = single.lower(0.2, math.pi).compile()
+    compiled = single.lower(0.1, 0.5 * math.pi).compile()
     compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(0.2, math.pi))
+    jax.block_until_ready(compiled(0.1, 0.5 * math.pi))
     t0 = time.perf_counter()
-    jax.block_until_ready(compiled(0.25, 1.2 * math.pi))
+    jax.block_until_ready(compiled(0.101, 0.5 * math.pi))
     run_s = time.perf_counter() - t0
     step_us = run_s / config.n_steps * 1e6
     flops = _step_flops(config)
