@@ -179,3 +179,23 @@ def test_default_time_step_per_model_follows_its_convergence_study():
                 if math.isfinite(f[index]):
                     scale = 1.0 if index.endswith("_time") else abs(f[index])
                     assert abs(r[index] - f[index]) <= limit * scale, (name, index, r[index], f[index])
+
+
+def test_default_newton_stopping_rule_matches_a_converged_reference():
+    """The default rule (one iteration, on while the last correction exceeds newton_stop_tol = 1e-9 m) on the
+    default system (flexible panels, clearance joints) through both latches, against the same model solved to
+    1e-10 with three iterations at least (independent of where the default stops). Measured: latch steps equal,
+    theta within 1.1e-10 rad, F_max 1.6e-7 and lock torque 5.6e-10 relative, 1.0076 iterations per step."""
+    params = ja.Params(lock_angle=(0.05 * math.pi, 0.1 * math.pi))
+    runs = {}
+    for name, changes in (("default", {}), ("reference", dict(newton_iterations=3, newton_stop_tol=1e-10))):
+        config = ja.Config(t_end=0.8, **changes)
+        result = ja.simulate(params, DESIGN, config)
+        runs[name] = (result, ja.compute_indices(result, params, config))
+    (r, ind), (ref, ref_ind) = runs["default"], runs["reference"]
+    assert np.all(np.isfinite(ref.latch_time)) and ref.latch_time[1] < 0.79
+    np.testing.assert_array_equal(r.latch_time, ref.latch_time)
+    assert float(np.max(np.abs(r.theta - ref.theta))) < 5e-10
+    assert abs(float(ind.max_contact_force) / float(ref_ind.max_contact_force) - 1) < 5e-7
+    assert abs(float(ind.max_lock_torque) / float(ref_ind.max_lock_torque) - 1) < 2e-9
+    assert 1.0 <= float(r.newton_iterations) < 1.03 and float(ref.newton_iterations) >= 3.0

@@ -187,6 +187,13 @@ def test_simulate_refuses_a_batched_design_outside_vmap():
         ja.simulate(ja.Params(friction=np.array([0.1, 0.2])), ja.Design(), ja.Config(system="rigid", t_end=0.01))
 
 
+@pytest.mark.parametrize("field,value", [("newton_stop_tol", 0.0), ("newton_stop_tol", float("nan")),
+                                         ("newton_tol", -1e-5), ("newton_iterations", 0)])
+def test_bad_newton_settings_are_refused_by_name(field, value):
+    with pytest.raises(ja.InvalidParameterError, match=f"{field} = "):
+        ja.Config(**{field: value})
+
+
 @pytest.mark.parametrize("field,value", [("friction", "high"), ("restitution", None), ("panel_modulus", [])])
 def test_type_errors_name_the_field(field, value):
     with pytest.raises(ja.InvalidParameterError, match=field):
