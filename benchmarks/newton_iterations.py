@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import jax
@@ -77,7 +78,7 @@ def main() -> None:
     machine = machine_info()
     cases = [run_case(c, args.t_end) for c in args.only]
     if args.out:
-        write_json(args.out, dict(machine=machine | dict(load_average_at_end=list(__import__("os").getloadavg())),
+        write_json(args.out, dict(machine=machine | dict(load_average_at_end=list(os.getloadavg())),
                                   cases=cases))
 
 

@@ -67,8 +67,9 @@ class Config:
     newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
     most a step may take while its last correction stays above newton_stop_tol.
     newton_stop_tol: a step stops iterating once its last correction of every coordinate is at most
-    this (m for positions, - for slopes). The default 1e-9 takes 1.01-1.13 iterations per step on average
-    and moves no index beyond its time-step error against three fixed iterations
+    this (m for positions, - for slopes). The default 1e-9 takes 1.01-1.13 iterations per step on average;
+    against a converged reference it moves the flexible indices far less than their time-step error, and
+    the chaotic rigid clearance-joint T_s, F_max and impulse sum within the spread a 1e-12 change of K makes
     (``benchmarks/results/newton_iterations.json``).
     newton_tol: largest accepted last Newton correction of a coordinate (m for positions, - for
     slopes); a step above it, or a non-finite state, marks the run as failed. Friction stick-slip
