@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -32,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from evosax.algorithms import SimulatedAnnealing
+from machine import machine_info
 
 import jaxarray  # noqa: F401  (float64)
 from jaxarray.optimize.asa import asa_minimize
@@ -128,7 +128,7 @@ def main() -> None:
 
     rows: list[dict] = []
     report = {
-        "machine": {"platform": platform.platform(), "python": platform.python_version(), "jax": jax.__version__},
+        "machine": machine_info(),
         "settings": {
             "seeds": args.seeds,
             "budgets": {"2": args.budget_2d, "10": args.budget_10d},

@@ -24,6 +24,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from machine import machine_info
 
 import jaxarray as ja
 from jaxarray.indices import smooth_indices
@@ -169,6 +170,7 @@ def main() -> None:
     t_end = 0.3 if args.quick else 4.5
     designs = [(0.2, math.pi), (0.4, 2 * math.pi)]
     factors = [1.0, 0.1, 0.01, 0.0]  # 0: the package defaults
+    machine = machine_info()
     t_start = time.perf_counter()
     cache: dict = {}
     cases = [case("rigid", d, None, t_end, cache) for d in designs]
@@ -178,7 +180,7 @@ def main() -> None:
     if not args.quick:
         res.append(resources("flexible", 1.0, ladder(1.0)))
     out = {"about": __doc__.strip().splitlines()[0], "fd_steps_relative": list(FD_STEPS), "wrt": list(WRT),
-           "jax": jax.__version__, "devices": [str(d) for d in jax.devices()], "cpu_count": os.cpu_count(),
+           "machine": machine | {"load_average_at_end": list(os.getloadavg())},
            "cases": cases, "resources": res, "total_wall_s": time.perf_counter() - t_start,
            "maxrss_MiB_this_process": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     path = Path(args.out)

@@ -1,5 +1,6 @@
 """Test-only reference functions with known answers (pytest puts ``tests/`` on sys.path:
-``from helpers import ishigami``).
+``from helpers import ishigami``), and the round-off spread of chaotic indices, the reference for comparing
+two compiled programs' results.
 
 The Ishigami function (T. Ishigami & T. Homma 1990) and its analytic Sobol indices (I. M. Sobol' &
 Y. L. Levitan 1999; A. Saltelli et al., Global Sensitivity Analysis: The Primer, 2008, §4.6), the
@@ -12,7 +13,8 @@ import math
 
 import numpy as np
 
-__all__ = ["ishigami", "ishigami_variances", "ISHIGAMI_FIRST_ORDER", "ISHIGAMI_TOTAL"]
+__all__ = ["ishigami", "ishigami_variances", "ISHIGAMI_FIRST_ORDER", "ISHIGAMI_TOTAL", "ROUNDOFF_PERTURBATIONS",
+           "roundoff_spread", "assert_within_roundoff"]
 
 
 def ishigami(x: np.ndarray, a: float = 7.0, b: float = 0.1) -> np.ndarray:
@@ -35,3 +37,35 @@ _V1, _V2, _V13, _V = ishigami_variances()
 ISHIGAMI_FIRST_ORDER: tuple[float, float, float] = (_V1 / _V, _V2 / _V, 0.0)
 #: Analytic total-effect Sobol indices of the Ishigami function with a = 7, b = 0.1.
 ISHIGAMI_TOTAL: tuple[float, float, float] = ((_V1 + _V13) / _V, _V2 / _V, _V13 / _V)
+
+
+#: Relative changes of K whose runs span the round-off spread of a chaotic index (a 1e-14 change of K moves
+#: the rigid clearance-joint F_max by ~1e-4 to a few %, test_sweep.py::test_peaks_are_roundoff_sensitive).
+ROUNDOFF_PERTURBATIONS = (0.0, 1e-14, -1e-14, 2e-14, -2e-14, 3e-14)
+
+
+def roundoff_spread(params, designs, config, chunk_size: int) -> dict[str, np.ndarray]:
+    """Per design and index, the range (max - min) over runs with K scaled by ``1 + e`` for each e in
+    ROUNDOFF_PERTURBATIONS, from one :func:`jaxarray.sweep`: how far round-off alone moves each index, the
+    noise-aware reference for comparing results of different compiled programs (batched vs separate runs,
+    other batch sizes or devices, another XLA code generator). ``chunk_size``: pass the one of the sweep being
+    checked so that its compiled program is reused."""
+    from jaxarray import Design, sweep
+
+    k = np.asarray(designs.stiffness, float)
+    m = len(ROUNDOFF_PERTURBATIONS)
+    ks = (k[:, None] * (1.0 + np.asarray(ROUNDOFF_PERTURBATIONS))[None, :]).reshape(-1)
+    thetas = np.repeat(np.asarray(designs.residual_preload, float), m)
+    r = sweep(params, Design(stiffness=ks, residual_preload=thetas), config, chunk_size=chunk_size, progress=False)
+    return {name: np.ptp(np.asarray(v).reshape(len(k), m), axis=1) for name, v in r.indices.items()}
+
+
+def assert_within_roundoff(actual, desired, spread, name: str = "", factor: float = 3.0, rtol: float = 1e-10):
+    """``|actual - desired| <= factor * spread + rtol |desired|`` elementwise (NaN where and only where the
+    other is NaN): two runs of one design by different programs agree as closely as round-off lets them."""
+    actual, desired, spread = (np.asarray(x, float) for x in (actual, desired, spread))
+    assert np.array_equal(np.isnan(actual), np.isnan(desired)), name
+    ok = ~np.isnan(desired)
+    err = np.abs(actual - desired)[ok]
+    bound = factor * np.nan_to_num(spread[ok]) + rtol * np.abs(desired[ok]) + 1e-12
+    assert np.all(err <= bound), (name, err.tolist(), bound.tolist())

@@ -13,7 +13,14 @@ import math
 
 import numpy as np
 import pytest
-from helpers import ISHIGAMI_FIRST_ORDER, ISHIGAMI_TOTAL, ishigami
+from helpers import (
+    ISHIGAMI_FIRST_ORDER,
+    ISHIGAMI_TOTAL,
+    ROUNDOFF_PERTURBATIONS,
+    assert_within_roundoff,
+    ishigami,
+    roundoff_spread,
+)
 
 import jaxarray as ja
 from jaxarray.params_file import load_params
@@ -264,12 +271,16 @@ def test_zero_width_uncertainty_gives_the_nominal_result():
     # amplify the round-off. For this design hinge 1 reaches its lock angle 1-4 steps apart depending on the
     # program (measured: simulate 1.42088 s; sweeps of 1 or 2 designs 1.42090 s; a 4-design batch
     # 1.42096 s; dt = 2e-5 s), which moves the impulse window and so the impulse sum by up to ~0.6 %
-    # (23.43, 23.30, 23.35 N s); the contact and lock-torque peaks agree to ~1e-9.
+    # (23.43, 23.30, 23.35 N s). The contact and lock-torque peaks agreed to ~1e-9 with XLA's new CPU fusion
+    # emitters and F_max by 3.4e-3 with the classic ones (tests/conftest.py): they are checked within three
+    # times their round-off spread (runs with K scaled by 1 + O(1e-14), helpers.roundoff_spread).
     dt = RIGID.dt
     assert r.stats.mean["latch_time"][0] == pytest.approx(ref["latch_time"], rel=0, abs=5.5 * dt)
     assert r.stats.mean["stabilization_time"][0] == pytest.approx(ref["stabilization_time"], rel=0, abs=5.5 * dt)
-    assert r.stats.mean["max_contact_force"][0] == pytest.approx(ref["max_contact_force"], rel=1e-6)
-    assert r.stats.mean["max_lock_torque"][0] == pytest.approx(ref["max_lock_torque"], rel=1e-6)
+    spread = roundoff_spread(PARAMS, ja.Design(stiffness=[0.4], residual_preload=[2.0 * math.pi]), RIGID,
+                             chunk_size=len(ROUNDOFF_PERTURBATIONS))
+    for k in ("max_contact_force", "max_lock_torque"):
+        assert_within_roundoff(r.stats.mean[k][:1], [ref[k]], spread[k], name=k, rtol=1e-6)
     assert r.stats.mean["impulse_sum"][0] == pytest.approx(ref["impulse_sum"], rel=2e-2)
     assert r.stats.p_latch[0] == 1.0
 

@@ -195,7 +195,10 @@ def test_forward_gradient_matches_central_differences_clearance_joints(clearance
 def test_forward_and_reverse_modes_agree(ideal_forward):
     rev = sensitivity(BASE, DESIGN, IDEAL, wrt=WRT_IDEAL, mode="reverse")
     assert rev.mode == "reverse" and ideal_forward.mode == "forward"
-    np.testing.assert_allclose(np.asarray(rev.jacobian), np.asarray(ideal_forward.jacobian), rtol=1e-8, atol=0)
+    # measured: 1.1e-8 under the tests' classic XLA CPU code generator (tests/conftest.py), 3.2e-14 under the
+    # default one; the largest is d F_max / dK, a Lagrange-multiplier peak whose round-off the conditioning of the
+    # index-3 iteration matrix scales (test_sweep.py, MULTIPLIER_RTOL)
+    np.testing.assert_allclose(np.asarray(rev.jacobian), np.asarray(ideal_forward.jacobian), rtol=5e-8, atol=0)
     # two XLA programs (jvp and vjp) sum in other orders: the values agree to round-off, not bitwise
     np.testing.assert_allclose(np.asarray(rev.values), np.asarray(ideal_forward.values), rtol=1e-10)
 
@@ -280,8 +283,13 @@ FLEX_K, FLEX_THETA = 0.3, 1.5 * math.pi
 @pytest.mark.parametrize("joints, t_end, tight, wide", [
     # measured |AD - FD| / |FD| at the default dt: ideal (5e-5 s) tight 2.6e-9 (3.7e-10 with three fixed Newton
     # iterations: the adaptive stop at 1e-9 leaves the primal's differences that much off the tangent), wide
-    # 9.4e-3 (1.1e-2 at dt 1e-4, 2.0e-3 at 2e-5); clearance (2e-5 s) tight 2.9e-5, wide 1.82e-2
-    ("ideal", 0.8, 1e-8, 3e-2),
+    # 9.4e-3 (1.1e-2 at dt 1e-4, 2.0e-3 at 2e-5); clearance (2e-5 s) tight 2.9e-5, wide 1.82e-2.
+    # The ideal tight bound is wider, 1e-7: that difference is round-off of a 7.5e-7 s latch-time change and moves
+    # with any change that only reorders floating-point arithmetic: 6.3e-9 and 1.4e-8 under two refactors (the
+    # ANCF force in closed form, the panels in one vmap), 3.5e-8 with XLA's classic CPU fusion emitters
+    # (--xla_cpu_use_fusion_emitters=false). What it guards against, the tangent of an unconverged Newton count
+    # (issue 17's 4 %), is ~1e-2.
+    ("ideal", 0.8, 1e-7, 3e-2),
     ("clearance", 0.76, 1e-4, 5e-2),
 ])
 def test_flexible_latch_time_ad_against_central_differences(joints, t_end, tight, wide):

@@ -13,10 +13,15 @@ as amplified by the dynamics:
   torque peaks at the latch impact: MULTIPLIER_RTOL (measured: F_max 2e-7, impulse 1.4e-10, lock
   torque 1.4e-10 flexible, 1e-11 rigid);
 - with clearance joints the impact peaks (F_max, impulse, lock torque) are chaotic: a relative
-  change of 1e-14 in K moves F_max by ~1e-4 (test_peaks_are_roundoff_sensitive): CHAOS_RTOL. The
-  adaptive Newton stop (``newton_stop_tol``) turns round-off into differences of up to ~1e-10 m where it
-  flips a step's iteration count, so F_max, the most sensitive, gets FMAX_CHAOS_RTOL (measured 6.1e-3
-  for one rigid design, batched in 2s against separate runs; within CHAOS_RTOL with three fixed iterations).
+  change of 1e-14 in K moves F_max by ~1e-4 (test_peaks_are_roundoff_sensitive), and the adaptive
+  Newton stop (``newton_stop_tol``) turns round-off into differences of up to ~1e-10 m where it flips a
+  step's iteration count. No fixed tolerance holds: batched against separate runs, F_max differed by
+  6.1e-3 for one design and by 2.5e-2 for another under XLA's other CPU code generator (the new fusion
+  emitters against the classic ones that tests/conftest.py selects). These indices are compared within
+  three times their round-off spread instead: the range over runs with K scaled by 1 + O(1e-14)
+  (``helpers.roundoff_spread``, one sweep per system, module-scoped). Measured, batched against separate
+  runs under both code generators: the largest error is 1.6 spreads (F_max of design 1, 1.2e-3 against a
+  spread of 7.9e-4), the others 0-0.8 spreads.
 """
 
 import csv
@@ -32,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_within_roundoff, roundoff_spread
 
 import jaxarray as ja
 from jaxarray.cli import main
@@ -46,7 +52,6 @@ DESIGNS = design_grid((0.3, 0.5), (1.5 * math.pi, 2.5 * math.pi), (2, 2))
 CONFIGS = {s: ja.Config(system=s, t_end=1.2) for s in ("rigid", "flexible")}
 IDEAL = {s: ja.Config(system=s, joints="ideal", t_end=1.2) for s in ("rigid", "flexible")}
 CHAOS_RTOL = 2e-3
-FMAX_CHAOS_RTOL = 2e-2
 MULTIPLIER_RTOL = 1e-6
 SMOOTH = ("latch_time", "stabilization_time")
 CLI_CASE = ["--grid", "2x2", "--stiffness-range", "0.3", "0.5", "--preload-range", "1.5pi", "2.5pi",
@@ -55,7 +60,7 @@ CLI_CASE = ["--grid", "2x2", "--stiffness-range", "0.3", "0.5", "--preload-range
 
 _WORKER = textwrap.dedent("""
     import os, sys
-    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
     import jax, math, numpy as np
     jax.config.update("jax_compilation_cache_dir", sys.argv[2])
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
@@ -114,17 +119,31 @@ def _assert_same(a: np.ndarray, b: np.ndarray, rtol: float = 1e-10, name: str = 
     np.testing.assert_allclose(a[ok], b[ok], rtol=rtol, atol=1e-12, err_msg=name)
 
 
-def _assert_indices(a: dict, b: dict, joints: str, rows=slice(None)):
+@pytest.fixture(scope="module")
+def spread():
+    """system -> the round-off spread of each index over DESIGNS with clearance joints (chunks of 2, the
+    program of ``rigid_sweep``)."""
+    done: dict[str, dict] = {}
+
+    def get(system: str) -> dict:
+        if system not in done:
+            done[system] = roundoff_spread(PARAMS, DESIGNS, CONFIGS[system], chunk_size=2)
+        return done[system]
+
+    return get
+
+
+def _assert_indices(a: dict, b: dict, joints: str, rows=slice(None), spread: dict | None = None):
+    """Indices of the same designs from two programs: the smooth times to 1e-10, ideal joints to
+    MULTIPLIER_RTOL, the chaotic clearance-joint peaks and integrals within their round-off ``spread``."""
     for name in INDEX_NAMES:
+        x, y = np.asarray(a[name])[rows], np.asarray(b[name])[rows]
         if name in SMOOTH:
-            rtol = 1e-10
+            _assert_same(x, y, rtol=1e-10, name=name)
         elif joints == "ideal":
-            rtol = MULTIPLIER_RTOL
-        elif name == "max_contact_force":
-            rtol = FMAX_CHAOS_RTOL
+            _assert_same(x, y, rtol=MULTIPLIER_RTOL, name=name)
         else:
-            rtol = CHAOS_RTOL
-        _assert_same(np.asarray(a[name])[rows], np.asarray(b[name])[rows], rtol=rtol, name=name)
+            assert_within_roundoff(x, y, np.asarray(spread[name])[rows], name=name)
 
 
 def _separate_runs(params: ja.Params, config: ja.Config) -> dict:
@@ -158,9 +177,9 @@ def test_invalid_input_is_rejected_before_compiling(tmp_path):
         sweep(PARAMS, DESIGNS, CONFIGS["rigid"], grid_shape=(3, 3))
 
 
-def test_sweep_equals_separate_simulate_calls(rigid_sweep):
+def test_sweep_equals_separate_simulate_calls(rigid_sweep, spread):
     _, result = rigid_sweep
-    _assert_indices(result.indices, _separate_runs(PARAMS, CONFIGS["rigid"]), "clearance")
+    _assert_indices(result.indices, _separate_runs(PARAMS, CONFIGS["rigid"]), "clearance", spread=spread("rigid"))
     assert np.isfinite(result.indices["latch_time"]).sum() >= 3  # the case exercises real indices
 
 
@@ -181,14 +200,14 @@ def test_ideal_joint_sweep_equals_separate_runs_and_two_devices(two_devices, sys
 
 
 @pytest.mark.parametrize("system", SYSTEMS)
-def test_clearance_sweep_on_two_devices_matches_one(two_devices, rigid_sweep, system):
+def test_clearance_sweep_on_two_devices_matches_one(two_devices, rigid_sweep, spread, system):
     """The flexible case also guards against the batched-LAPACK deadlock on several host devices (the rigid
     one runs a batched LU on two devices too, but the deadlock was seen with the flexible system)."""
     one = rigid_sweep[1] if system == "rigid" else sweep(PARAMS, DESIGNS, CONFIGS["flexible"], chunk_size=4,
                                                            progress=False)
     res = two_devices(system, "clearance")
     two = {name: res[f"{system}_clearance_{name}"] for name in INDEX_NAMES}
-    _assert_indices(two, one.indices, "clearance")
+    _assert_indices(two, one.indices, "clearance", spread=spread(system))
     np.testing.assert_array_equal(res[f"{system}_clearance_status"], one.status)
 
 
@@ -255,14 +274,14 @@ def test_a_folder_holding_another_sweep_is_refused(rigid_sweep):
         sweep(PARAMS.replace(friction=0.2), DESIGNS, CONFIGS["rigid"], out=out, resume=True, progress=False)
 
 
-def test_a_failed_design_is_recorded_and_the_others_kept(rigid_sweep):
+def test_a_failed_design_is_recorded_and_the_others_kept(rigid_sweep, spread):
     """friction = 50 makes Newton fail within milliseconds; the other designs are unaffected."""
     friction = np.array([0.1, 50.0, 0.1, 0.1])
     r = sweep(PARAMS.replace(friction=friction), DESIGNS, CONFIGS["rigid"], chunk_size=4, progress=False)
     assert r.failed.tolist() == [False, True, False, False]
     assert 0 < r.failure_time[1] < 0.1 and np.isnan(r.failure_time[[0, 2, 3]]).all()
     assert all(np.isnan(r.indices[name][1]) for name in INDEX_NAMES)
-    _assert_indices(r.indices, rigid_sweep[1].indices, "clearance", rows=[0, 2, 3])
+    _assert_indices(r.indices, rigid_sweep[1].indices, "clearance", rows=[0, 2, 3], spread=spread("rigid"))
     assert "diverged" in r.rows()[1]["status_text"]
 
 
@@ -309,7 +328,7 @@ def test_cli_sweep_rejects_bad_options(tmp_path, capsys):
     assert not (tmp_path / "a").exists()
 
 
-def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep):
+def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep, spread):
     out = tmp_path / "sigint"
     # A shell starting the suite in the background ignores SIGINT, and children inherit that; a user's
     # terminal delivers it, so the child restores Python's handler first.
@@ -329,7 +348,7 @@ def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep)
     stored = sorted(p.name for p in (out / "chunks").iterdir() if p.suffix == ".npz")
     assert 1 <= len(stored) < 4 and not (out / "results.npz").exists()
     assert main(["sweep", "--system", "rigid", *CLI_CASE, "--chunk-size", "1", "--out", str(out), "--resume"]) == 0
-    _assert_indices(load_sweep(out).indices, rigid_sweep[1].indices, "clearance")
+    _assert_indices(load_sweep(out).indices, rigid_sweep[1].indices, "clearance", spread=spread("rigid"))
 
 
 def test_importing_jaxarray_starts_no_jax_backend():
