@@ -245,6 +245,10 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
                                 k * nsub + jnp.arange(nsub))
         return carry, sample(carry)
 
+    # Every carry leaf takes the batch axis of the design from the start (select(p, x, x) is x; XLA drops it), so
+    # under vmap the scans' batching fixpoint converges in one pass instead of re-batching the bodies.
+    ref = jnp.asarray(design.stiffness)
+    carry0 = jax.tree_util.tree_map(lambda x: jnp.where(ref == ref, x, x), carry0)
     first = sample(carry0)
     body = jax.checkpoint(one_output) if checkpoint else one_output
     final, samples = jax.lax.scan(body, carry0, jnp.arange(config.n_outputs))

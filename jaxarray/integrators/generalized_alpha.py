@@ -198,9 +198,10 @@ class GeneralizedAlpha(eqx.Module):
             k, (_, _, dq) = c
             return (k < self.iterations) | (active & (k < self.max_iterations) & (dq > self.tol))
 
-        start = (state.a, state.lam, jnp.asarray(jnp.inf))
+        inf = jnp.full_like(state.a[0], jnp.inf)  # batched like the state (one batching pass of the loop)
+        start = (state.a, state.lam, inf)
         if self.max_iterations > self.iterations:
-            taken, carry = jax.lax.while_loop(needed, more, (0, start))
+            taken, carry = jax.lax.while_loop(needed, more, (jnp.zeros_like(inf, dtype=int), start))
         else:  # a fixed count: a scan, which reverse-mode autodiff can differentiate
             carry, _ = jax.lax.scan(newton, start, None, length=self.iterations)
             taken = jnp.asarray(self.iterations)
