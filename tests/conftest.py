@@ -20,13 +20,17 @@ _cache = pathlib.Path(os.environ.get("JAXARRAY_TEST_CACHE", pathlib.Path(__file_
 jax.config.update("jax_compilation_cache_dir", str(_cache))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
-#: Test files that take minutes, started first so that pytest-xdist (``--dist loadfile``) runs the short
-#: files on the other worker meanwhile instead of after them.
-LONG_FILES = ("test_reproduce.py", "test_notebooks.py")
+#: Test files longest first (cold-cache wall seconds in benchmarks/results/suite_compile.json: 159, 157, 109,
+#: 66, 56, 51, 50, 38, 36, 35, 34, 30; the rest < 15 each), so that pytest-xdist (``--dist loadfile
+#: --no-loadscope-reorder``) hands them out in that order and the short files even out the two workers' ends.
+LONG_FILES = ("test_reproduce.py", "test_sensitivity.py", "test_sweep.py", "test_integrator.py", "test_system.py",
+              "test_nsga2.py", "test_latch_system.py", "test_distributed.py", "test_robust.py", "test_reliability.py",
+              "test_notebooks.py", "test_hierarchical.py")
 
 
 def pytest_collection_modifyitems(config, items):
-    items.sort(key=lambda item: item.path.name not in LONG_FILES)  # stable: other files keep their order
+    rank = {name: k for k, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FILES)))  # stable: the rest keep their order
 
 
 #: ``JAXARRAY_COMPILE_LOG=FILE`` appends one JSON line per test (setup, call and teardown together) with the
