@@ -29,10 +29,10 @@ import numpy as np
 sys.path[:0] = [sys.argv[1] + "/tests", sys.argv[1] + "/benchmarks"]
 from machine import machine_info
 import test_sweep as T
-from helpers import roundoff_spread
+from helpers import roundoff_spread, separate_runs
 from jaxarray.sweeps import sweep
 batched = sweep(T.PARAMS, T.DESIGNS, T.CONFIGS["rigid"], chunk_size=2, progress=False).indices
-separate = T._separate_runs(T.PARAMS, T.CONFIGS["rigid"])
+separate = separate_runs(T.PARAMS, T.DESIGNS, T.CONFIGS["rigid"])
 spread = roundoff_spread(T.PARAMS, T.DESIGNS, T.CONFIGS["rigid"], chunk_size=2)
 out = {"machine": machine_info()}
 for name in sys.argv[2].split(","):

@@ -290,7 +290,7 @@ class ArraySystem(eqx.Module):
     def _stacked(self, x) -> Array:
         """The panels' coordinates as rows ``(n_panels, panel.n_coords)`` (the panels are identical, so
         their forces are one vmapped evaluation, not one set of kernels per panel)."""
-        return x[NCFHub.n_coords:].reshape(self.n_hinges, self.panels[0].n_coords)
+        return jnp.stack([self.panel_coords(x, k) for k in range(len(self.panels))])
 
     def internal_force(self, q, v, params: Params) -> Float[Array, " n"]:
         panel = self.panels[0]

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 __all__ = ["ishigami", "ishigami_variances", "ISHIGAMI_FIRST_ORDER", "ISHIGAMI_TOTAL", "ROUNDOFF_PERTURBATIONS",
-           "roundoff_spread", "assert_within_roundoff"]
+           "roundoff_spread", "separate_runs", "assert_within_roundoff"]
 
 
 def ishigami(x: np.ndarray, a: float = 7.0, b: float = 0.1) -> np.ndarray:
@@ -58,6 +58,21 @@ def roundoff_spread(params, designs, config, chunk_size: int) -> dict[str, np.nd
     thetas = np.repeat(np.asarray(designs.residual_preload, float), m)
     r = sweep(params, Design(stiffness=ks, residual_preload=thetas), config, chunk_size=chunk_size, progress=False)
     return {name: np.ptp(np.asarray(v).reshape(len(k), m), axis=1) for name, v in r.indices.items()}
+
+
+def separate_runs(params, designs, config) -> dict[str, np.ndarray]:
+    """Index name -> (N,): each design simulated on its own (:func:`jaxarray.simulate`, one unbatched program),
+    the other side of a batched-against-separate comparison."""
+    from jaxarray import Design, compute_indices, simulate
+    from jaxarray.results import INDEX_NAMES
+
+    out: dict[str, list[float]] = {name: [] for name in INDEX_NAMES}
+    for k, theta in zip(np.asarray(designs.stiffness, float), np.asarray(designs.residual_preload, float),
+                        strict=True):
+        ind = compute_indices(simulate(params, Design(float(k), float(theta)), config), params)
+        for name in INDEX_NAMES:
+            out[name].append(float(getattr(ind, name)))
+    return {k: np.array(v) for k, v in out.items()}
 
 
 def assert_within_roundoff(actual, desired, spread, name: str = "", factor: float = 3.0, rtol: float = 1e-10):

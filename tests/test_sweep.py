@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_within_roundoff, roundoff_spread
+from helpers import assert_within_roundoff, roundoff_spread, separate_runs
 
 import jaxarray as ja
 from jaxarray.cli import main
@@ -146,16 +146,6 @@ def _assert_indices(a: dict, b: dict, joints: str, rows=slice(None), spread: dic
             assert_within_roundoff(x, y, np.asarray(spread[name])[rows], name=name)
 
 
-def _separate_runs(params: ja.Params, config: ja.Config) -> dict:
-    out = {name: [] for name in INDEX_NAMES}
-    for i in range(4):
-        design = ja.Design(float(DESIGNS.stiffness[i]), float(DESIGNS.residual_preload[i]))
-        ind = ja.compute_indices(ja.simulate(params, design, config), params)
-        for name in INDEX_NAMES:
-            out[name].append(float(getattr(ind, name)))
-    return {k: np.array(v) for k, v in out.items()}
-
-
 def test_grid_order_and_expand():
     d = design_grid((0.1, 0.5), (0.5 * math.pi, 2.5 * math.pi), (3, 2))
     np.testing.assert_allclose(d.stiffness, [0.1, 0.1, 0.3, 0.3, 0.5, 0.5])
@@ -179,7 +169,8 @@ def test_invalid_input_is_rejected_before_compiling(tmp_path):
 
 def test_sweep_equals_separate_simulate_calls(rigid_sweep, spread):
     _, result = rigid_sweep
-    _assert_indices(result.indices, _separate_runs(PARAMS, CONFIGS["rigid"]), "clearance", spread=spread("rigid"))
+    separate = separate_runs(PARAMS, DESIGNS, CONFIGS["rigid"])
+    _assert_indices(result.indices, separate, "clearance", spread=spread("rigid"))
     assert np.isfinite(result.indices["latch_time"]).sum() >= 3  # the case exercises real indices
 
 
@@ -192,7 +183,7 @@ SYSTEMS = ["rigid", pytest.param("flexible", marks=pytest.mark.slow)]
 def test_ideal_joint_sweep_equals_separate_runs_and_two_devices(two_devices, system):
     one = sweep(PARAMS, DESIGNS, IDEAL[system], chunk_size=4, progress=False)
     assert np.isfinite(one.indices["max_contact_force"]).all()
-    _assert_indices(one.indices, _separate_runs(PARAMS, IDEAL[system]), "ideal")
+    _assert_indices(one.indices, separate_runs(PARAMS, DESIGNS, IDEAL[system]), "ideal")
     res = two_devices(system, "ideal")
     two = {name: res[f"{system}_ideal_{name}"] for name in INDEX_NAMES}
     _assert_indices(two, one.indices, "ideal")
