@@ -6,9 +6,10 @@ own, vmapped over a batch of designs (default 25) inside a 2000-iteration ``lax.
 Stages (``jaxarray.integrators.generalized_alpha.GeneralizedAlpha.step``): the interface coordinates and their
 transpose (``s = s(q)``, ``s_dot``, ``ds/dq^T f``); the fast mechanism Jacobians (clearance joints and hinge
 torques); the bodies' internal (elastic and damping) forces; the constraint transpose; the linear solve (the
-refreshed inverse's product and the Woodbury correction with its 10 x 10 solve). Each is fed a carry that changes
-every iteration, so XLA cannot hoist it out of the loop. The sum is what an iteration's arithmetic costs; the rest
-of a measured design-step (``step_cost.py``) is the per-step bookkeeping, the refresh and the loop overhead.
+refreshed inverse's product and the Woodbury correction with its r x r solve, r = 8 for the seed). Each is fed a
+carry that changes every iteration, so XLA cannot hoist it out of the loop. The sum is what an iteration's
+arithmetic costs; the rest of a measured design-step (``step_cost.py``) is the per-step bookkeeping, the refresh
+and the loop overhead.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from machine import machine_info
 
 import jaxarray as ja
 from jaxarray.integrators import GeneralizedAlpha
-from jaxarray.integrators._dense import solve_unpivoted
 from jaxarray.results import write_json
 from jaxarray.simulate import step_problem
 from jaxarray.system import ArraySystem
@@ -52,10 +52,7 @@ def _piece(name: str, system: ArraySystem, params: ja.Params, config: ja.Config)
             phi, vjp = jax.vjp(prob.constraints, q)
             return vjp(phi + 1.0)[0]
         rhs = jnp.concatenate([q, jnp.zeros(matrix.inverse.shape[0] - q.shape[0])])
-        x = matrix.inverse @ rhs
-        hmat = jnp.eye(prob.fast) * v[0]
-        p = solve_unpivoted((jnp.eye(prob.fast) + matrix.w @ hmat).T, hmat.T).T
-        return (x - matrix.y @ (p @ (matrix.g @ x[:q.shape[0]])))[:q.shape[0]]
+        return matrix.solve(rhs, jnp.eye(prob.fast) * v[0])[:q.shape[0]]
 
     return run
 

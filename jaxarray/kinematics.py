@@ -100,15 +100,14 @@ def body_outlines(system: ArraySystem | Config, q: Float[Array, " c"], params: P
 def journal_eccentricity(system: ArraySystem | Config, q: Float[Array, " c"], params: Params) -> Float[Array, "j 2"]:
     """Eccentricity ``e = r_J - r_B`` of each hinge's journal in its bearing [m], shape (n_panels, 2).
 
-    Taken from the interface coordinates s(q) of :meth:`ArraySystem.interface` (per clearance joint
-    [e_x, e_y, alpha_J, alpha_B]). With ideal joints the same expression is evaluated (the coordinate
-    layout does not depend on the joint model), so the result is the pin-constraint violation, ~0.
+    Taken from :meth:`ArraySystem.eccentricities`. With ideal joints the same expression is evaluated
+    (the coordinate layout does not depend on the joint model), so the result is the pin-constraint
+    violation, ~0.
     """
     system = as_system(system)
     if not system.clearance:
         system = ArraySystem(system.config.replace(joints="clearance"))
-    s = system.interface(q, params)
-    return s[: 4 * system.n_clearance].reshape(system.n_clearance, 4)[:, :2]
+    return system.eccentricities(q, params)
 
 
 @eqx.filter_jit

@@ -145,6 +145,7 @@ def step_problem(system: ArraySystem, params: Params, design: Design, mech: Mech
         fast_jacobians=lambda s, sd: system.joint_jacobians(s, sd, mech, params, design),
         fast=system.n_fast,
         internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
+        mass_product=lambda a: system.mass_product(a, params),
     )
 
 

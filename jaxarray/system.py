@@ -6,7 +6,8 @@ k = 0, panel k-1's tip otherwise); each hinge carries a torsion spring and a lat
 of neighbouring hinges a cable loop, and the hub an attitude controller.
 
 Every joint and mechanism force is written in a small vector of *interface coordinates*
-``s(q)``: per clearance joint the eccentricity e (2) and the angles of journal and bearing,
+``s(q)``: per clearance joint the eccentricity e (2) and the slip coordinate
+``R_J alpha_J - R_B alpha_B`` of the journal and bearing angles (conjugate to the friction force),
 then the hinge angles theta (one per hinge), then the hub angle phi. The system's force is
 ``Q = Q_internal(q, v) + ds/dq^T f(s, s_dot)``; the integrator uses the same split to keep the
 mechanism part of its iteration matrix as a low-rank term.
@@ -23,7 +24,14 @@ from jaxtyping import Array, Bool, Float
 
 from .bodies import AbstractPanel, ANCFPanel, NCFHub, NCFPanel
 from .config import Config
-from .joints import clearance_force, contact_potential, ideal_joint_constraint, update_impact_velocity
+from .joints import (
+    clearance_force_jacobian,
+    contact_potential,
+    ideal_joint_constraint,
+    slip_force,
+    slip_rate,
+    update_impact_velocity,
+)
 from .mechanisms import (
     attitude_potential,
     attitude_torque,
@@ -36,6 +44,9 @@ from .mechanisms import (
 )
 from .params import Design, Params
 from .smoothing import angle_between, direction_angle, rotate
+
+JOINT_COORDS = 3
+"""Interface coordinates per clearance joint: the eccentricity (2) and the slip coordinate."""
 
 
 class MechanismState(eqx.Module):
@@ -97,7 +108,7 @@ class ArraySystem(eqx.Module):
     def n_fast(self) -> int:
         """Interface coordinates whose Jacobian block is re-evaluated at every Newton iteration: the
         clearance joints' and the hinge angles' (latch stops, hooks and cables switch within a step)."""
-        return 4 * self.n_clearance + self.n_hinges
+        return JOINT_COORDS * self.n_clearance + self.n_hinges
 
     @property
     def n_clearance(self) -> int:
@@ -121,7 +132,7 @@ class ArraySystem(eqx.Module):
 
     @property
     def n_interface(self) -> int:
-        return 4 * self.n_clearance + self.n_hinges + 1
+        return JOINT_COORDS * self.n_clearance + self.n_hinges + 1
 
     def panel_coords(self, q: Array, k: int) -> Array:
         """Panel k's coordinates within the system's q."""
@@ -160,6 +171,14 @@ class ArraySystem(eqx.Module):
     def mass_matrix(self, params: Params) -> Float[Array, "n n"]:
         blocks = [NCFHub.mass_matrix(params)] + [p.mass_matrix(params) for p in self.panels]
         return jax.scipy.linalg.block_diag(*blocks)
+
+    def mass_product(self, a, params: Params) -> Float[Array, " n"]:
+        """``M a`` block by block (hub, then the identical panels as one batched product), equal to
+        ``mass_matrix(params) @ a`` and a fraction of its cost."""
+        panel = self.panels[0].mass_matrix(params)
+        hub = jnp.sum(NCFHub.mass_matrix(params) * a[None, :NCFHub.n_coords], axis=1)  # 4 x 4: no GEMM call
+        parts = [hub, (self._stacked(a) @ panel.T).reshape(-1)]
+        return jnp.concatenate(parts)
 
     # ---- kinematics ---------------------------------------------------------------------
     def hinge_frames(self, q: Array, params: Params) -> tuple:
@@ -205,13 +224,13 @@ class ArraySystem(eqx.Module):
         return direction_angle(NCFHub.axis(q[:4]))
 
     def interface(self, q, params: Params) -> Float[Array, " r"]:
-        """Interface coordinates s(q): [e_k, alpha_J,k, alpha_B,k]* (clearance), theta, phi."""
+        """Interface coordinates s(q): [e_k, R_J alpha_J,k - R_B alpha_B,k]* (clearance), theta, phi."""
         frames = self.hinge_frames(q, params)
         parts = []
         if self.clearance:
             for bearing, parent_dir, journal, child_dir in frames:
                 parts.append(journal - bearing)
-                parts.append(jnp.stack([direction_angle(child_dir), direction_angle(parent_dir)]))
+                parts.append(slip_rate(direction_angle(child_dir), direction_angle(parent_dir), params)[None])
         parts.append(self.hinge_angles(q, params))
         parts.append(self.hub_angle(q)[None])
         return jnp.concatenate(parts)
@@ -228,14 +247,18 @@ class ArraySystem(eqx.Module):
     # ---- forces -------------------------------------------------------------------------
     def _split(self, s):
         nc, h = self.n_clearance, self.n_hinges
-        joints = s[: 4 * nc].reshape(nc, 4)
-        return joints, s[4 * nc: 4 * nc + h], s[-1]
+        nj = JOINT_COORDS * nc
+        return s[:nj].reshape(nc, JOINT_COORDS), s[nj: nj + h], s[-1]
+
+    def eccentricities(self, q, params: Params) -> Float[Array, "j 2"]:
+        """Eccentricity ``e = r_J - r_B`` of each clearance joint [m], shape (n_clearance, 2)."""
+        return self._split(self.interface(q, params))[0][:, :2]
 
     def _joint_force(self, x, x_dot, approach_speed, params: Params):
-        """One clearance joint in its interface coordinates x = (e, alpha_J, alpha_B):
-        (generalized force (F_x, F_y, M_J, M_B), normal force)."""
-        c = clearance_force(x[:2], x_dot[:2], x_dot[2], x_dot[3], approach_speed, params)
-        return jnp.concatenate([c.force, jnp.stack([c.moment_journal, c.moment_bearing])]), c.normal
+        """One clearance joint in its interface coordinates x = (e, slip): (generalized force
+        (F_x, F_y, F_T), normal force)."""
+        c = slip_force(x[:2], x_dot[:2], x_dot[2], approach_speed, params)
+        return jnp.concatenate([c.force, c.tangential[None]]), c.normal
 
     def _hinge_torques(self, theta, theta_dot, state: MechanismState, params: Params, design: Design):
         """(total torque on each hinge angle, latch torque, cable-loop torque) [N m]."""
@@ -255,11 +278,14 @@ class ArraySystem(eqx.Module):
         return MechanismOutput(f=f, contact_normal=normals, lock_torque=lock, ccl_torque=loop)
 
     def _joint_blocks(self, joints, joints_dot, state: MechanismState, params: Params):
-        """Per clearance joint: (df/dx (j, 4, 4), df/dx_dot (j, 4, 4), f (j, 4)) by forward mode."""
-        jf = lambda x, xd, c: (self._joint_force(x, xd, c, params)[0],) * 2  # noqa: E731
-        (jx, jxd), fj = jax.vmap(jax.jacfwd(jf, argnums=(0, 1), has_aux=True))(
-            joints, joints_dot, state.approach_speed)
-        return jx, jxd, fj
+        """Per clearance joint: (df/dx (j, 3, 3), df/dx_dot (j, 3, 3), f (j, 3)) from the closed-form
+        Jacobian of :func:`~jaxarray.joints.clearance_force_jacobian`; the slip coordinate enters the force
+        only through its rate, so its column of df/dx is zero."""
+        def one(x, x_dot, approach):
+            c, jac = clearance_force_jacobian(x[:2], x_dot[:2], x_dot[2], approach, params)
+            f = jnp.concatenate([c.force, c.tangential[None]])
+            return jnp.concatenate([jac[:, :2], jnp.zeros((3, 1))], axis=1), jac[:, 2:], f
+        return jax.vmap(one)(joints, joints_dot, state.approach_speed)
 
     @staticmethod
     def _stack_forces(fj, tau, phi, phi_dot, params: Params):
@@ -267,7 +293,7 @@ class ArraySystem(eqx.Module):
 
     def mechanism_jacobians(self, s, s_dot, state: MechanismState, params: Params, design: Design):
         """(f, df/ds, df/ds_dot): each block depends only on its own interface coordinates, so the
-        Jacobians are block-diagonal and formed block by block (4 x 4 per joint, h x h, 1 x 1): the
+        Jacobians are block-diagonal and formed block by block (3 x 3 per joint, h x h, 1 x 1): the
         fast blocks of :meth:`joint_jacobians` and the hub controller's."""
         f, fs, fsd = self.joint_jacobians(s, s_dot, state, params, design)
         kp = -jnp.asarray(params.attitude_kp).reshape(1, 1)

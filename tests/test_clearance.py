@@ -20,6 +20,7 @@ import pytest
 import jaxarray  # noqa: F401  (enables float64)
 from jaxarray.joints.clearance import (
     clearance_force,
+    clearance_force_jacobian,
     contact_potential,
     dynamic_friction_factor,
     normal_force,
@@ -297,3 +298,37 @@ def test_update_impact_velocity(params):
     for rate in (0.03, -0.03, 0.0):
         got = float(upd(jnp.asarray(deep), jnp.asarray(rate * n), 0.07))
         assert abs(got - 0.07) < 1e-12, (rate, got)
+
+
+def test_closed_form_jacobian_equals_forward_mode(params):
+    """clearance_force_jacobian's chain rule against forward-mode autodiff of clearance_force (moments
+    divided by R_J and -R_B give F_T) at states that cross every corner of the smoothed law: free flight,
+    the onset (|delta| within a few contact widths), deep contact, stick and slip. Row-scaled errors measured:
+    <= 4.4e-15, and 1.1e-11 at one state where the Lankarani-Nikravesh factor cancels (separating fast, F_N ~ 0,
+    the Jacobian a difference of terms ~1e7 times larger); a wrong term gives an error of order 1."""
+    def reference(u, c):
+        f = clearance_force(u[:2], u[2:4], u[4] / R_J, 0.0, c, params)
+        return jnp.concatenate([f.force, f.tangential[None]])
+
+    def closed(u, c):
+        f, jac = clearance_force_jacobian(u[:2], u[2:4], u[4], c, params)
+        return jnp.concatenate([f.force, f.tangential[None]]), jac
+
+    rng = np.random.default_rng(7)
+    n = 400
+    angle = rng.uniform(0, 2 * np.pi, n)
+    depth = np.concatenate([rng.normal(0, 3e-8, n // 4), rng.normal(5e-6, 4e-6, n // 4),
+                            rng.uniform(-2e-5, 0, n // 4), rng.uniform(0, 3e-5, n - 3 * (n // 4))])
+    e = (C + depth)[:, None] * np.stack([np.cos(angle), np.sin(angle)], 1)
+    e_dot = rng.normal(0, 0.05, (n, 2)) * rng.choice([1e-4, 1.0], (n, 1))
+    slip = rng.normal(0, 1e-3, n) * rng.choice([1e-2, 1.0, 30.0], n)
+    u = jnp.asarray(np.concatenate([e, e_dot, slip[:, None]], 1))
+    c = jnp.asarray(rng.uniform(1e-3, 0.2, n))
+    f_ref, j_ref = jax.jit(jax.vmap(lambda x, a: (reference(x, a), jax.jacfwd(reference)(x, a))))(u, c)
+    f_new, j_new = jax.jit(jax.vmap(closed))(u, c)
+    scale = np.abs(np.asarray(j_ref)).max(axis=2, keepdims=True) + 1e-300
+    err = np.abs(np.asarray(j_new) - np.asarray(j_ref)) / scale
+    in_contact = np.abs(np.asarray(j_ref)).max(axis=(1, 2)) > 1e-200
+    assert in_contact.sum() > n // 2
+    assert err[in_contact].max() < 5e-11
+    np.testing.assert_allclose(np.asarray(f_new), np.asarray(f_ref), rtol=1e-14, atol=1e-300)

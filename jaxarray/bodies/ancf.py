@@ -53,9 +53,10 @@ def element_strains(e: Float[Array, " 8"], l, n_gauss: int) -> tuple[Array, Arra
     nodes = e.reshape(4, 2)
     rx = ds @ nodes / l
     rxx = dds @ nodes / l**2
-    eps = 0.5 * (jnp.sum(rx * rx, -1) - 1.0)
+    g = jnp.sum(rx * rx, -1)
+    eps = 0.5 * (g - 1.0)
     cross = rx[:, 0] * rxx[:, 1] - rx[:, 1] * rxx[:, 0]
-    kappa = cross / jnp.sum(rx * rx, -1) ** 1.5
+    kappa = cross / (g * jnp.sqrt(g))
     return eps, kappa
 
 
@@ -119,7 +120,7 @@ class ANCFPanel(AbstractPanel):
         eps, eps_dot = 0.5 * (g - 1.0), rx[:, 0] * vx[:, 0] + rx[:, 1] * vx[:, 1]
         cross = rx[:, 0] * rxx[:, 1] - rx[:, 1] * rxx[:, 0]
         cross_dot = vx[:, 0] * rxx[:, 1] - vx[:, 1] * rxx[:, 0] + rx[:, 0] * vxx[:, 1] - rx[:, 1] * vxx[:, 0]
-        inv15 = g ** -1.5
+        inv15 = 1.0 / (g * jnp.sqrt(g))  # g^-1.5: sqrt and a division cost a fraction of a pow
         kappa = cross * inv15
         kappa_dot = (cross_dot - 3.0 * cross * eps_dot / g) * inv15
         eta, wl = params.panel_damping, jnp.asarray(w) * l

@@ -12,10 +12,11 @@ Newton (modified): the iteration matrix is
 (h^2 beta (1 - alpha_f)) and gamma' = gamma / (h beta), the constraint rows scaled by beta'.
 It is split into a slowly varying part J_s (mass, the bodies' internal stiffness and damping,
 constraint gradients, and the hub controller's stiffness and damping), inverted once per
-refresh, and the fast part ``G_f^T H G_f`` of the clearance joints (contact and friction, r = 4 per
-joint) and the hinge torques (springs, latch stops and hooks, cable loop; 1 per hinge),
-re-evaluated at every iteration (contact onsets and latch or cable switches inside a step need
-it) and applied by the Woodbury identity with an r x r solve (r = 10 for the seed). So a step
+refresh, and the fast part ``G_f^T H G_f`` of the clearance joints (contact and friction, r = 3 per
+joint: eccentricity and slip coordinate) and the hinge torques (springs, latch stops and hooks, cable
+loop; 1 per hinge), re-evaluated at every iteration (contact onsets and latch or cable switches inside
+a step need it) and applied by the Woodbury identity with an r x r solve and one right-hand side
+(r = 8 for the seed). So a step
 costs a few matrix-vector products, force evaluations and one small solve per iteration, and no
 n x n factorization.
 """
@@ -51,6 +52,16 @@ class IterationMatrix(eqx.Module):
     w: Float[Array, "r r"]
     g: Float[Array, "r n"]
 
+    def solve(self, b: Float[Array, " nm"], hmat: Float[Array, "r r"] | None = None) -> Float[Array, " nm"]:
+        """``J^{-1} b`` for ``J = J_s + U H U^T`` by the Woodbury identity: ``x0 - Y H u`` with
+        ``x0 = J_s^{-1} b`` and ``(I + W H) u = G_f x0`` (an r x r solve, one right-hand side)."""
+        x = self.inverse @ b
+        if hmat is None:
+            return x
+        r, n = self.g.shape
+        u = solve_unpivoted(jnp.eye(r) + self.w @ hmat, (self.g @ x[:n])[:, None])[:, 0]
+        return x - self.y @ (hmat @ u)
+
 
 class StepProblem(eqx.Module):
     """Callables of one configuration at fixed parameters (closed over by the caller).
@@ -59,7 +70,8 @@ class StepProblem(eqx.Module):
     with ``s = interface(q)``. The first ``fast`` interface coordinates (clearance joints, hinge
     angles) have their block of the iteration matrix re-evaluated at every Newton iteration; the
     rest (the hub controller) is folded into the refreshed part.
-    constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force;
+    constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force; mass_product(a) -> M a
+    (default ``mass @ a``; a caller that knows M's block structure passes a cheaper product);
     interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); fast_jacobians(s, s_dot) -> the same
     with the Jacobians of the first ``fast`` coordinates only; mass: M.
     """
@@ -73,6 +85,11 @@ class StepProblem(eqx.Module):
     fast_jacobians: Callable
     fast: int = eqx.field(static=True)
     internal_jacobians: Callable
+    mass_product: Callable | None = None
+
+    def mass_times(self, a):
+        """M a."""
+        return self.mass @ a if self.mass_product is None else self.mass_product(a)
 
 
 class GeneralizedAlpha(eqx.Module):
@@ -176,14 +193,9 @@ class GeneralizedAlpha(eqx.Module):
             f, fs, fsd = problem.fast_jacobians(s, s_dot)
             force = problem.internal_force(q, v) + s_vjp(f)[0]
             phi, phi_vjp = jax.vjp(problem.constraints, q)
-            res = problem.mass @ a + phi_vjp(lam)[0] - force
+            res = problem.mass_times(a) + phi_vjp(lam)[0] - force
             rhs = -jnp.concatenate([res, bp * phi])
-            x = matrix.inverse @ rhs
-            if nf:
-                # Woodbury: J^{-1} b = x0 - Y P G_f x0, x0 = J_s^{-1} b, P = H (I + W H)^{-1}.
-                hmat = -(gp * fsd + fs) / bp
-                p = solve_unpivoted((jnp.eye(nf) + matrix.w @ hmat).T, hmat.T).T
-                x = x - matrix.y @ (p @ (matrix.g @ x[:n]))
+            x = matrix.solve(rhs, -(gp * fsd + fs) / bp if nf else None)
             dq = jnp.max(jnp.abs(x[:n])) / bp
             # A correction that did not shrink marks a 2-cycle across a friction stick-slip corner:
             # take half of it (Newton is otherwise undamped).

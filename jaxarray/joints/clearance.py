@@ -19,6 +19,7 @@ and the sign function are smoothed at ``friction_width``. Each tends to the shar
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -51,7 +52,7 @@ def normal_force(delta, delta_dot, approach_speed, params: Params):
     """Smoothed Lankarani-Nikravesh normal force [N]."""
     w = params.contact_width
     dp = ramp(delta, w) + _TINY
-    elastic = params.contact_stiffness * dp**1.5 * step(delta, w)
+    elastic = params.contact_stiffness * dp * jnp.sqrt(dp) * step(delta, w)  # dp^1.5 without a pow
     hysteresis = 0.75 * (1.0 - params.restitution**2)
     factor = smooth_positive(1.0 + hysteresis * delta_dot / approach_speed, params.hysteresis_width)
     return elastic * factor
@@ -64,14 +65,24 @@ def dynamic_friction_factor(speed, params: Params):
     return (ramp(speed - v0, w) - ramp(speed - v1, w)) / (v1 - v0)
 
 
-def clearance_force(e, e_dot, omega_journal, omega_bearing, approach_speed, params: Params) -> ContactForce:
-    """Contact and friction forces of one clearance joint (MODEL.md §3)."""
+def slip_rate(omega_journal, omega_bearing, params: Params):
+    """The pins' share of the sliding speed, ``R_J omega_J - R_B omega_B`` [m/s]: the rate of the slip
+    coordinate ``R_J alpha_J - R_B alpha_B``, to which the friction force F_T is conjugate (its virtual
+    work ``F_T (R_J d alpha_J - R_B d alpha_B)`` is that of the moments ``R_J F_T`` and ``-R_B F_T``)."""
+    return params.journal_radius * omega_journal - params.bearing_radius * omega_bearing
+
+
+def slip_force(e, e_dot, slip, approach_speed, params: Params) -> ContactForce:
+    """Contact and friction forces of one clearance joint from its eccentricity, the eccentricity's rate
+    and the slip rate (:func:`slip_rate`) (MODEL.md §3)."""
     delta, delta_dot, n = penetration(e, e_dot, params)
     t = jnp.stack([-n[1], n[0]])
     fn = normal_force(delta, delta_dot, approach_speed, params)
-    v_t = e_dot @ t + params.journal_radius * omega_journal - params.bearing_radius * omega_bearing
-    speed = smooth_abs(v_t, params.friction_width)
-    ft = -params.friction * dynamic_friction_factor(speed, params) * fn * v_t / speed
+    ft = -params.friction * friction_ratio(e_dot @ t + slip, params) * fn
+    return _contact_force(fn, ft, n, t, params)
+
+
+def _contact_force(fn, ft, n, t, params: Params) -> ContactForce:
     return ContactForce(
         force=-fn * n + ft * t,
         moment_journal=params.journal_radius * ft,
@@ -81,10 +92,49 @@ def clearance_force(e, e_dot, omega_journal, omega_bearing, approach_speed, para
     )
 
 
+def clearance_force(e, e_dot, omega_journal, omega_bearing, approach_speed, params: Params) -> ContactForce:
+    """Contact and friction forces of one clearance joint (MODEL.md §3)."""
+    return slip_force(e, e_dot, slip_rate(omega_journal, omega_bearing, params), approach_speed, params)
+
+
+def friction_ratio(v_t, params: Params):
+    """``F_T / (-mu F_N)`` as a function of the sliding speed: ``c_d(|v_T|) sign(v_T)``, both smoothed."""
+    speed = smooth_abs(v_t, params.friction_width)
+    return dynamic_friction_factor(speed, params) * v_t / speed
+
+
+def clearance_force_jacobian(e, e_dot, slip, approach_speed,
+                             params: Params) -> tuple[ContactForce, Float[Array, "3 5"]]:
+    """The forces of :func:`slip_force` and the Jacobian of
+    ``(F_x, F_y, F_T)`` with respect to ``u = (e, e_dot, slip)``, by the chain rule through the scalars the
+    law is built from (MODEL.md §3). With ``P = dn/de = (I - n n^T) / |e|`` and ``t = R90 n``:
+    ``d delta = n . de``, ``d delta_dot = P e_dot . de + n . de_dot``,
+    ``d v_T = P R90^T e_dot . de + t . de_dot + d slip``; ``F = -F_N n + F_T t``,
+    ``F_T = -mu F_N g(v_T)``. The derivatives of the scalar laws ``F_N(delta, delta_dot)`` and ``g`` come from
+    autodiff, the rest is written out: a fraction of the cost of a forward-mode Jacobian over the inputs."""
+    length = jnp.sqrt(e @ e + params.normal_epsilon**2)
+    n = e / length
+    t = jnp.stack([-n[1], n[0]])
+    delta, delta_dot = length - params.clearance, n @ e_dot
+    fn, (fn_delta, fn_rate) = jax.value_and_grad(normal_force, argnums=(0, 1))(
+        delta, delta_dot, approach_speed, params)
+    g, g_v = jax.value_and_grad(friction_ratio)(e_dot @ t + slip, params)
+    ft = -params.friction * g * fn
+    proj = (jnp.eye(2) - jnp.outer(n, n)) / length
+    d_fn = jnp.concatenate([fn_delta * n + fn_rate * (proj @ e_dot), fn_rate * n, jnp.zeros(1)])
+    d_vt = jnp.concatenate([proj @ jnp.stack([e_dot[1], -e_dot[0]]), t, jnp.ones(1)])
+    d_ft = -params.friction * (g * d_fn + fn * g_v * d_vt)
+    rot_proj = jnp.stack([-proj[1], proj[0]])  # R90 P = dt/de
+    d_force = -jnp.outer(n, d_fn) + jnp.outer(t, d_ft)
+    d_force = d_force.at[:, :2].add(-fn * proj + ft * rot_proj)
+    return _contact_force(fn, ft, n, t, params), jnp.concatenate([d_force, d_ft[None]])
+
+
 def contact_potential(e, params: Params):
     """Elastic contact energy ``(2/5) K delta_+^2.5`` [J]."""
     delta, _, _ = penetration(e, jnp.zeros(2), params)
-    return 0.4 * params.contact_stiffness * ramp(delta, params.contact_width) ** 2.5
+    dp = ramp(delta, params.contact_width)
+    return 0.4 * params.contact_stiffness * dp * dp * jnp.sqrt(dp)
 
 
 def update_impact_velocity(e, e_dot, approach_speed, params: Params):
