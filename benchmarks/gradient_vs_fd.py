@@ -28,7 +28,7 @@ from machine import machine_info
 
 import jaxarray as ja
 from jaxarray.indices import smooth_indices
-from jaxarray.sensitivity import INDEX_NAMES, _jacobian_fn, _settings, sensitivity
+from jaxarray.sensitivity import INDEX_NAMES, index_smoothing, jacobian_function, sensitivity
 from jaxarray.simulate import simulate_unchecked
 
 WRT = ("stiffness", "residual_preload")
@@ -109,20 +109,20 @@ def case(system: str, design: tuple[float, float], factor: float | None, t_end: 
 _CHILD = """
 import json, resource, sys, time, jax, jax.numpy as jnp
 import jaxarray as ja
-from jaxarray.sensitivity import _jacobian_fn, _settings
+from jaxarray.sensitivity import index_smoothing, jacobian_function
 from jaxarray.simulate import simulate_unchecked
 what, system, t_end = sys.argv[1], sys.argv[2], float(sys.argv[3])
 widths = json.loads(sys.argv[4])
 config = ja.Config(system=system, joints="clearance", t_end=t_end, newton_iterations=3, newton_max_iterations=3)
 params, design = ja.Params(**widths), ja.Design(0.4, 2 * 3.141592653589793)
 x = jnp.array([0.4, 2 * 3.141592653589793])
-settings = _settings(1e-3, 1e-4, 1e-3)
+settings = index_smoothing(1e-3, 1e-4, 1e-3)
 if what == "simulate":
     f = jax.jit(lambda p, d: simulate_unchecked(p, d, config).impulse)
     args = (params, design)
 else:
     mode, ckpt = {"forward": ("forward", False), "reverse_ckpt": ("reverse", True)}[what]
-    f = jax.jit(_jacobian_fn(config, ("stiffness", "residual_preload"), mode, ckpt))
+    f = jax.jit(jacobian_function(config, ("stiffness", "residual_preload"), mode, ckpt))
     args = (params, design, x, settings)
 t0 = time.perf_counter(); c = f.lower(*args).compile(); tc = time.perf_counter() - t0
 m = c.memory_analysis()
@@ -135,9 +135,9 @@ print(json.dumps({"compile_s": tc, "run_s": tr, "maxrss_MiB": resource.getrusage
 def compiled_memory(system: str, t_end: float, widths: dict, mode: str, checkpoint: bool) -> dict:
     """XLA's memory analysis of the compiled gradient program (compiled, not run)."""
     config = ja.Config(system=system, joints="clearance", t_end=t_end, newton_iterations=3, newton_max_iterations=3)
-    f = jax.jit(_jacobian_fn(config, WRT, mode, checkpoint))
+    f = jax.jit(jacobian_function(config, WRT, mode, checkpoint))
     args = (ja.Params(**widths), ja.Design(0.4, 2 * math.pi), jnp.array([0.4, 2 * math.pi]),
-            _settings(1e-3, 1e-4, 1e-3))
+            index_smoothing(1e-3, 1e-4, 1e-3))
     t0 = time.perf_counter()
     m = f.lower(*args).compile().memory_analysis()
     return {"temp_MiB": m.temp_size_in_bytes / 2**20, "argument_MiB": m.argument_size_in_bytes / 2**20,

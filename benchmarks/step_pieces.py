@@ -51,7 +51,7 @@ def _piece(name: str, system: ArraySystem, params: ja.Params, config: ja.Config)
         if name == "constraints":
             phi, vjp = jax.vjp(prob.constraints, q)
             return vjp(phi + 1.0)[0]
-        rhs = jnp.concatenate([q, jnp.zeros(matrix.inverse.shape[0] - q.shape[0])])
+        rhs = jnp.concatenate([q, jnp.zeros(matrix.y.shape[0] - q.shape[0])])
         return matrix.solve(rhs, jnp.eye(prob.fast) * v[0])[:q.shape[0]]
 
     return run

@@ -38,11 +38,11 @@ FIRST_IMPACTS = 0.1
 
 
 def integrator_orders() -> dict:
-    from test_integrator import _reference_theta
+    from helpers import dopri8_hinge_angles
 
     params = ja.Params()
     base = ja.Config(system="rigid", joints="ideal", t_end=0.2, output_interval=0.02)
-    ref = _reference_theta(base, params, 0.2)
+    ref = dopri8_hinge_angles(base, params, DESIGN, 0.2)
     dts = (4e-3, 2e-3, 1e-3, 5e-4)
     errors = [float(np.max(np.abs(np.asarray(ja.simulate(params, DESIGN, base.replace(dt=dt)).theta[-1]) - ref)))
               for dt in dts]

@@ -37,8 +37,9 @@ from .indices import INDEX_NAMES, INDEX_UNITS, smooth_indices
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params
 from .simulate import simulate_unchecked
 
-__all__ = ["INDEX_NAMES", "INDEX_UNITS", "DESIGN_NAMES", "Sensitivity", "SensitivityMap", "allowed_parameters",
-           "sensitivity", "gradient_dict", "sensitivity_report", "sensitivity_map", "compare_with_surrogate"]
+__all__ = ["INDEX_NAMES", "INDEX_UNITS", "DESIGN_NAMES", "IndexSmoothing", "Sensitivity", "SensitivityMap",
+           "allowed_parameters", "index_smoothing", "jacobian_function", "sensitivity", "gradient_dict",
+           "sensitivity_report", "sensitivity_map", "compare_with_surrogate"]
 
 DESIGN_NAMES = ("stiffness", "residual_preload")
 Mode = Literal["auto", "forward", "reverse"]
@@ -93,15 +94,20 @@ def _current(params: Params, design: Design, wrt: tuple[str, ...]) -> Array:
     return jnp.stack([jnp.asarray(getattr(design if n in DESIGN_NAMES else params, n), float) for n in wrt])
 
 
-class _Settings(eqx.Module):
+class IndexSmoothing(eqx.Module):
+    """The smoothing of the indices (:func:`jaxarray.indices.smooth_indices`), as traced values so that a change
+    does not recompile: softmax_temperature [-], latch_temperature [s], window_width [s]."""
+
     softmax_temperature: Float[Array, ""]
     latch_temperature: Float[Array, ""]
     window_width: Float[Array, ""]
 
 
 @functools.lru_cache(maxsize=32)
-def _jacobian_fn(config: Config, wrt: tuple[str, ...], mode: str, checkpoint: bool) -> Callable:
-    """(params, design, x, settings) -> (values (5,), jacobian (5, len(wrt))), not jitted."""
+def jacobian_function(config: Config, wrt: tuple[str, ...], mode: str, checkpoint: bool) -> Callable:
+    """(params, design, x, settings) -> (values (5,), jacobian (5, len(wrt))), not jitted: the smooth indices
+    and their Jacobian with respect to the values ``x`` of ``wrt``; settings: :class:`IndexSmoothing`;
+    mode "forward" or "reverse"."""
 
     def indices(x, params, design, settings):
         p, d = _apply(params, design, wrt, x)
@@ -121,7 +127,7 @@ def _jacobian_fn(config: Config, wrt: tuple[str, ...], mode: str, checkpoint: bo
 
 @functools.lru_cache(maxsize=32)
 def _jitted(config: Config, wrt: tuple[str, ...], mode: str, checkpoint: bool, batched: bool) -> Callable:
-    f = _jacobian_fn(config, wrt, mode, checkpoint)
+    f = jacobian_function(config, wrt, mode, checkpoint)
     if batched:
         f = jax.vmap(f, in_axes=(None, 0, 0, None))
     return jax.jit(f)
@@ -151,18 +157,19 @@ def sensitivity(params: Params, design: Design, config: Config, *, wrt: Sequence
     resolved = _resolve_mode(mode, len(names), config)
     validate_params(params, n_hinges=config.n_panels)
     validate_design(design)
-    settings = _settings(softmax_temperature, latch_temperature, window_width)
+    settings = index_smoothing(softmax_temperature, latch_temperature, window_width)
     f = _jitted(config, names, resolved, bool(checkpoint) and resolved == "reverse", False)
     values, jac = f(params, design, _current(params, design, names), settings)
     return Sensitivity(values=values, jacobian=jac, wrt=names, mode=resolved)
 
 
-def _settings(softmax_temperature: float, latch_temperature: float, window_width: float) -> _Settings:
+def index_smoothing(softmax_temperature: float, latch_temperature: float, window_width: float) -> IndexSmoothing:
+    """:class:`IndexSmoothing` of the three widths, each checked to be a finite number > 0."""
     for name, v in (("softmax_temperature", softmax_temperature), ("latch_temperature", latch_temperature),
                     ("window_width", window_width)):
         if not (math.isfinite(float(v)) and float(v) > 0):
             raise InvalidParameterError(f"{name} = {v!r} must be a finite number > 0")
-    return _Settings(*(jnp.asarray(float(v)) for v in (softmax_temperature, latch_temperature, window_width)))
+    return IndexSmoothing(*(jnp.asarray(float(v)) for v in (softmax_temperature, latch_temperature, window_width)))
 
 
 def _num(v) -> float | None:
@@ -238,7 +245,7 @@ def sensitivity_map(params: Params, config: Config, stiffness: Sequence[float], 
     designs = Design(stiffness=jnp.asarray(kk.ravel()), residual_preload=jnp.asarray(tt.ravel()))
     validate_params(params, n_hinges=config.n_panels)
     validate_design(designs)
-    settings = _settings(softmax_temperature, latch_temperature, window_width)
+    settings = index_smoothing(softmax_temperature, latch_temperature, window_width)
     x = jax.vmap(lambda d: _current(params, d, names))(designs)
     f = _jitted(config, names, resolved, bool(checkpoint) and resolved == "reverse", True)
     n = kk.size

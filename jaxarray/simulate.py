@@ -146,6 +146,7 @@ def step_problem(system: ArraySystem, params: Params, design: Design, mech: Mech
         fast=system.n_fast,
         internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
         mass_product=lambda a: system.mass_product(a, params),
+        blocks=system.kkt_blocks,
     )
 
 

@@ -111,6 +111,16 @@ class ArraySystem(eqx.Module):
         return JOINT_COORDS * self.n_clearance + self.n_hinges
 
     @property
+    def kkt_blocks(self) -> tuple[tuple[int, int, int], ...] | None:
+        """Independent blocks of the refreshed iteration matrix (integrator ``Blocks``): with clearance joints the
+        bodies share no coordinates, constraints or slow interface terms (the hub controller acts on the hub
+        alone), so the hub and the identical panels are blocks; ideal joints couple all of them (None)."""
+        if not self.clearance:
+            return None
+        panel = self.panels[0]
+        return ((NCFHub.n_coords, NCFHub.n_constraints, 1), (panel.n_coords, panel.n_constraints, self.n_hinges))
+
+    @property
     def n_clearance(self) -> int:
         return self.n_hinges if self.clearance else 0
 

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 __all__ = ["ishigami", "ishigami_variances", "ISHIGAMI_FIRST_ORDER", "ISHIGAMI_TOTAL", "ROUNDOFF_PERTURBATIONS",
-           "roundoff_spread", "separate_runs", "assert_within_roundoff"]
+           "roundoff_spread", "separate_runs", "assert_within_roundoff", "dopri8_hinge_angles"]
 
 
 def ishigami(x: np.ndarray, a: float = 7.0, b: float = 0.1) -> np.ndarray:
@@ -58,6 +58,41 @@ def roundoff_spread(params, designs, config, chunk_size: int) -> dict[str, np.nd
     thetas = np.repeat(np.asarray(designs.residual_preload, float), m)
     r = sweep(params, Design(stiffness=ks, residual_preload=thetas), config, chunk_size=chunk_size, progress=False)
     return {name: np.ptp(np.asarray(v).reshape(len(k), m), axis=1) for name, v in r.indices.items()}
+
+
+def dopri8_hinge_angles(config, params, design, t_end: float) -> np.ndarray:
+    """Hinge angles at ``t_end`` [rad] of the same equations as an index-1 ODE, M a + G^T lam = Q,
+    G a = -(G v)_q v, by diffrax's Dopri8 at rtol 1e-12: the reference for the generalized-alpha integrator
+    (smooth, constrained systems: rigid panels with ideal joints)."""
+    import diffrax
+    import jax
+    import jax.numpy as jnp
+
+    from jaxarray.integrators import GeneralizedAlpha
+    from jaxarray.simulate import step_problem
+    from jaxarray.system import ArraySystem
+
+    system = ArraySystem(config)
+    mech = system.initial_mechanism_state(params)
+    problem = step_problem(system, params, design, mech)
+    n = system.n_coords
+
+    def rhs(t, y, args):
+        q, v = y[:n], y[n:]
+        g = jax.jacrev(problem.constraints)(q)
+        m = g.shape[0]
+        gamma = jax.jvp(lambda x: jax.jvp(problem.constraints, (x,), (v,))[1], (q,), (v,))[1]
+        kkt = jnp.block([[problem.mass, g.T], [g, jnp.zeros((m, m))]])
+        force = GeneralizedAlpha.force(problem, q, v)
+        a = jnp.linalg.solve(kkt, jnp.concatenate([force, -gamma]))[:n]
+        return jnp.concatenate([v, a])
+
+    q0 = system.initial_coords(params)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(rhs), diffrax.Dopri8(), 0.0, t_end, 1e-4, jnp.concatenate([q0, 0 * q0]),
+        stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14), max_steps=100_000,
+    )
+    return np.asarray(system.hinge_angles(sol.ys[-1, :n], params))
 
 
 def separate_runs(params, designs, config) -> dict[str, np.ndarray]:

@@ -2,44 +2,17 @@
 
 import math
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import dopri8_hinge_angles
 
 import jaxarray as ja
-from jaxarray.integrators import GeneralizedAlpha
-from jaxarray.simulate import simulate_unchecked, step_problem
-from jaxarray.system import ArraySystem
+from jaxarray.simulate import simulate_unchecked
 
 DESIGN = ja.Design(0.3, 1.5 * math.pi)
-
-
-def _reference_theta(config: ja.Config, params: ja.Params, t_end: float) -> np.ndarray:
-    """The same equations as an index-1 ODE, M a + G^T lam = Q, G a = -(G v)_q v, by Dopri8."""
-    system = ArraySystem(config)
-    mech = system.initial_mechanism_state(params)
-    problem = step_problem(system, params, DESIGN, mech)
-    n = system.n_coords
-
-    def rhs(t, y, args):
-        q, v = y[:n], y[n:]
-        g = jax.jacrev(problem.constraints)(q)
-        m = g.shape[0]
-        gamma = jax.jvp(lambda x: jax.jvp(problem.constraints, (x,), (v,))[1], (q,), (v,))[1]
-        kkt = jnp.block([[problem.mass, g.T], [g, jnp.zeros((m, m))]])
-        force = GeneralizedAlpha.force(problem, q, v)
-        a = jnp.linalg.solve(kkt, jnp.concatenate([force, -gamma]))[:n]
-        return jnp.concatenate([v, a])
-
-    q0 = system.initial_coords(params)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(rhs), diffrax.Dopri8(), 0.0, t_end, 1e-4, jnp.concatenate([q0, 0 * q0]),
-        stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14), max_steps=100_000,
-    )
-    return np.asarray(system.hinge_angles(sol.ys[-1, :n], params))
 
 
 def test_second_order_convergence_against_diffrax():
@@ -47,7 +20,7 @@ def test_second_order_convergence_against_diffrax():
     params = ja.Params()
     t_end = 0.2
     base = ja.Config(system="rigid", joints="ideal", t_end=t_end, output_interval=0.02)
-    ref = _reference_theta(base, params, t_end)
+    ref = dopri8_hinge_angles(base, params, DESIGN, t_end)
     errors = []
     for dt in (4e-3, 2e-3, 1e-3, 5e-4):  # three observed orders
         r = ja.simulate(params, DESIGN, base.replace(dt=dt))
@@ -100,7 +73,7 @@ def test_unpivoted_solve_matches_lapack():
     from jaxarray.integrators._dense import solve_unpivoted
 
     rng = np.random.default_rng(0)
-    for n in (1, 4, 8):
+    for n in (1, 2, 4, 7, 8):
         a = rng.normal(size=(n, n))
         w = a @ a.T
         b = rng.normal(size=(n, n))

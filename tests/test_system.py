@@ -173,3 +173,37 @@ def test_stiff_flexible_panels_follow_rigid_panels_through_the_first_impacts():
     assert err[0] > 10 * err[1], err
     theta_err = np.max(np.abs(np.asarray(flex.theta[1]) - np.asarray(rigid.theta)))
     assert theta_err < 5e-4, theta_err
+
+
+@pytest.mark.parametrize("system", ["flexible", "rigid"])
+def test_clearance_iteration_matrix_is_block_diagonal(system):
+    """ArraySystem.kkt_blocks (hub and panels independent in the refreshed iteration matrix with clearance joints):
+    the block-by-block inverse applied to random vectors equals the dense inverse's product, at a deformed, moving
+    state, so no term couples two blocks. Measured: 2.1e-15 (flexible) and 1.3e-16 (rigid) relative, round-off; a
+    coupling would show at its own size."""
+    import dataclasses
+
+    from jaxarray.integrators import GeneralizedAlpha
+    from jaxarray.simulate import step_problem
+    from jaxarray.system import ArraySystem
+
+    config = ja.Config(system=system, joints="clearance")
+    arr, params = ArraySystem(config), ja.Params()
+    problem = step_problem(arr, params, ja.Design(0.3, 1.5 * math.pi), arr.initial_mechanism_state(params))
+    assert problem.blocks == arr.kkt_blocks is not None
+    integ = GeneralizedAlpha(h=config.dt)
+    rng = np.random.default_rng(1)
+    q0 = arr.initial_coords(params)
+    q, v = q0 + 1e-3 * rng.normal(size=q0.shape), 0.1 * rng.normal(size=q0.shape)
+    b = jnp.asarray(rng.normal(size=(4, q0.shape[0] + arr.n_constraints)))
+
+    @jax.jit
+    def products(q, v, b):
+        state = integ.init(problem, q, v)
+        blocked = integ.iteration_matrix(problem, state)
+        dense = integ.iteration_matrix(dataclasses.replace(problem, blocks=None), state)
+        return jax.vmap(blocked.apply_inverse)(b), jax.vmap(dense.apply_inverse)(b)
+
+    xb, xd = products(q, v, b)
+    err = float(jnp.max(jnp.abs(xb - xd)) / jnp.max(jnp.abs(xd)))
+    assert err < 1e-14, err

@@ -11,13 +11,13 @@ Newton (modified): the iteration matrix is
 ``J = [[M + (gamma' C + K)/beta', Phi_q^T], [Phi_q, 0]]`` with beta' = (1 - alpha_m) /
 (h^2 beta (1 - alpha_f)) and gamma' = gamma / (h beta), the constraint rows scaled by beta'.
 It is split into a slowly varying part J_s (mass, the bodies' internal stiffness and damping,
-constraint gradients, and the hub controller's stiffness and damping), inverted once per
-refresh, and the fast part ``G_f^T H G_f`` of the clearance joints (contact and friction, r = 3 per
-joint: eccentricity and slip coordinate) and the hinge torques (springs, latch stops and hooks, cable
-loop; 1 per hinge), re-evaluated at every iteration (contact onsets and latch or cable switches inside
-a step need it) and applied by the Woodbury identity with an r x r solve and one right-hand side
-(r = 8 for the seed). So a step
-costs a few matrix-vector products, force evaluations and one small solve per iteration, and no
+constraint gradients, and the hub controller's stiffness and damping), inverted once per refresh
+(block by block where the caller names independent blocks), and the fast part ``G_f^T H G_f`` of
+the clearance joints (contact and friction, r = 3 per joint: eccentricity and slip coordinate) and
+the hinge torques (springs, latch stops and hooks, cable loop; 1 per hinge), re-evaluated at every
+iteration (contact onsets and latch or cable switches inside a step need it) and applied by the
+Woodbury identity with an r x r solve and one right-hand side (r = 8 for the seed). So a step costs
+a few matrix-vector products, force evaluations and one small solve per iteration, and no
 n x n factorization.
 """
 
@@ -28,6 +28,7 @@ from collections.abc import Callable
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from ._dense import inv, solve_unpivoted
@@ -43,19 +44,52 @@ class AlphaState(eqx.Module):
     lam: Float[Array, " m"]
 
 
-class IterationMatrix(eqx.Module):
-    """The refreshed part of the iteration matrix: J_s^{-1}, and for the fast interface
-    coordinates G_f = ds_f/dq, Y = J_s^{-1} U, W = U^T Y with U = [G_f^T; 0]."""
+Blocks = tuple[tuple[int, int, int], ...]
+"""Independent blocks of J_s: ``(coordinates, constraints, count)`` per group of ``count`` identical blocks, taking
+the coordinates and the constraints in order (a single ``((n, m, 1),)`` is the dense matrix)."""
 
-    inverse: Float[Array, "nm nm"]
+
+def _block_indices(blocks: Blocks, n: int) -> list[np.ndarray]:
+    """Per group, the KKT rows of each of its blocks, ``(count, coordinates + constraints)``."""
+    out, c, m = [], 0, 0
+    for nb, mb, count in blocks:
+        out.append(np.stack([np.r_[c + j * nb:c + (j + 1) * nb, n + m + j * mb:n + m + (j + 1) * mb]
+                             for j in range(count)]))
+        c, m = c + count * nb, m + count * mb
+    return out
+
+
+class IterationMatrix(eqx.Module):
+    """The refreshed part of the iteration matrix: J_s^{-1} block by block (one stacked array per group of
+    :data:`Blocks`), and for the fast interface coordinates G_f = ds_f/dq, Y = J_s^{-1} U, W = U^T Y with
+    U = [G_f^T; 0]."""
+
+    inverse: tuple[Float[Array, "count s s"], ...]
     y: Float[Array, "nm r"]
     w: Float[Array, "r r"]
     g: Float[Array, "r n"]
+    blocks: Blocks = eqx.field(static=True)
+
+    def apply_inverse(self, b: Float[Array, " nm"]) -> Float[Array, " nm"]:
+        """``J_s^{-1} b``, block by block: each group's slices of the coordinates and constraints, reshaped to
+        ``(count, size)``, times its stacked inverses."""
+        if len(self.blocks) == 1 and self.blocks[0][2] == 1:  # dense
+            return self.inverse[0][0] @ b
+        n = sum(nb * count for nb, _, count in self.blocks)
+        coords, cons, c, m = [], [], 0, 0
+        for (nb, mb, count), inverse in zip(self.blocks, self.inverse, strict=True):
+            part = jnp.concatenate([b[c:c + count * nb].reshape(count, nb),
+                                    b[n + m:n + m + count * mb].reshape(count, mb)], axis=1)
+            x = jnp.einsum("kij,kj->ki", inverse, part)
+            coords.append(x[:, :nb].reshape(-1))
+            cons.append(x[:, nb:].reshape(-1))
+            c, m = c + count * nb, m + count * mb
+        return jnp.concatenate(coords + cons)
 
     def solve(self, b: Float[Array, " nm"], hmat: Float[Array, "r r"] | None = None) -> Float[Array, " nm"]:
         """``J^{-1} b`` for ``J = J_s + U H U^T`` by the Woodbury identity: ``x0 - Y H u`` with
         ``x0 = J_s^{-1} b`` and ``(I + W H) u = G_f x0`` (an r x r solve, one right-hand side)."""
-        x = self.inverse @ b
+        x = self.apply_inverse(b)
         if hmat is None:
             return x
         r, n = self.g.shape
@@ -71,7 +105,9 @@ class StepProblem(eqx.Module):
     angles) have their block of the iteration matrix re-evaluated at every Newton iteration; the
     rest (the hub controller) is folded into the refreshed part.
     constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force; mass_product(a) -> M a
-    (default ``mass @ a``; a caller that knows M's block structure passes a cheaper product);
+    (default ``mass @ a``; a caller that knows M's block structure passes a cheaper product); blocks: the
+    independent blocks of J_s (:data:`Blocks`; default one dense block), which the caller guarantees: no mass,
+    internal, slow-interface or constraint term couples two blocks;
     interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); fast_jacobians(s, s_dot) -> the same
     with the Jacobians of the first ``fast`` coordinates only; mass: M.
     """
@@ -86,6 +122,7 @@ class StepProblem(eqx.Module):
     fast: int = eqx.field(static=True)
     internal_jacobians: Callable
     mass_product: Callable | None = None
+    blocks: Blocks | None = eqx.field(static=True, default=None)
 
     def mass_times(self, a):
         """M a."""
@@ -160,11 +197,15 @@ class GeneralizedAlpha(eqx.Module):
         gq = jax.jacrev(problem.constraints)(state.q)
         m = gq.shape[0]
         js = jnp.block([[s, gq.T], [gq, jnp.zeros((m, m))]])
-        inverse = inv(js)
+        blocks = problem.blocks or ((state.q.shape[0], m, 1),)
+        # One LAPACK inverse per block (a batched LU on several host devices can deadlock XLA's CPU runtime).
+        inverse = tuple(jnp.stack([inv(js if len(blocks) == 1 else js[np.ix_(rows, rows)]) for rows in idx])
+                        for idx in _block_indices(blocks, state.q.shape[0]))
         g_fast = g[:nf]
         u = jnp.concatenate([g_fast.T, jnp.zeros((m, nf))])
-        y = inverse @ u
-        return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g_fast)
+        matrix = IterationMatrix(inverse=inverse, y=u, w=jnp.zeros((nf, nf)), g=g_fast, blocks=blocks)
+        y = jax.vmap(matrix.apply_inverse, in_axes=1, out_axes=1)(u)
+        return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g_fast, blocks=blocks)
 
     def step(self, problem: StepProblem, state: AlphaState, matrix: IterationMatrix, active=True):
         """One step. Returns (new state, max |last Newton correction of q|, Newton iterations taken).

@@ -21,7 +21,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ..params import Params
 from ..smoothing import ramp, smooth_abs, smooth_positive, step
@@ -65,14 +65,15 @@ def dynamic_friction_factor(speed, params: Params):
     return (ramp(speed - v0, w) - ramp(speed - v1, w)) / (v1 - v0)
 
 
-def slip_rate(omega_journal, omega_bearing, params: Params):
+def slip_rate(omega_journal: ArrayLike, omega_bearing: ArrayLike, params: Params) -> Float[Array, ""]:
     """The pins' share of the sliding speed, ``R_J omega_J - R_B omega_B`` [m/s]: the rate of the slip
     coordinate ``R_J alpha_J - R_B alpha_B``, to which the friction force F_T is conjugate (its virtual
     work ``F_T (R_J d alpha_J - R_B d alpha_B)`` is that of the moments ``R_J F_T`` and ``-R_B F_T``)."""
     return params.journal_radius * omega_journal - params.bearing_radius * omega_bearing
 
 
-def slip_force(e, e_dot, slip, approach_speed, params: Params) -> ContactForce:
+def slip_force(e: Float[ArrayLike, "2"], e_dot: Float[ArrayLike, "2"], slip: ArrayLike, approach_speed: ArrayLike,
+               params: Params) -> ContactForce:
     """Contact and friction forces of one clearance joint from its eccentricity, the eccentricity's rate
     and the slip rate (:func:`slip_rate`) (MODEL.md §3)."""
     delta, delta_dot, n = penetration(e, e_dot, params)
@@ -83,6 +84,7 @@ def slip_force(e, e_dot, slip, approach_speed, params: Params) -> ContactForce:
 
 
 def _contact_force(fn, ft, n, t, params: Params) -> ContactForce:
+    """Pack F_N, F_T and the contact frame (n, t) into a :class:`ContactForce`."""
     return ContactForce(
         force=-fn * n + ft * t,
         moment_journal=params.journal_radius * ft,
@@ -97,14 +99,14 @@ def clearance_force(e, e_dot, omega_journal, omega_bearing, approach_speed, para
     return slip_force(e, e_dot, slip_rate(omega_journal, omega_bearing, params), approach_speed, params)
 
 
-def friction_ratio(v_t, params: Params):
+def friction_ratio(v_t: ArrayLike, params: Params) -> Float[Array, ""]:
     """``F_T / (-mu F_N)`` as a function of the sliding speed: ``c_d(|v_T|) sign(v_T)``, both smoothed."""
     speed = smooth_abs(v_t, params.friction_width)
     return dynamic_friction_factor(speed, params) * v_t / speed
 
 
-def clearance_force_jacobian(e, e_dot, slip, approach_speed,
-                             params: Params) -> tuple[ContactForce, Float[Array, "3 5"]]:
+def clearance_force_jacobian(e: Float[ArrayLike, "2"], e_dot: Float[ArrayLike, "2"], slip: ArrayLike,
+                             approach_speed: ArrayLike, params: Params) -> tuple[ContactForce, Float[Array, "3 5"]]:
     """The forces of :func:`slip_force` and the Jacobian of
     ``(F_x, F_y, F_T)`` with respect to ``u = (e, e_dot, slip)``, by the chain rule through the scalars the
     law is built from (MODEL.md §3). With ``P = dn/de = (I - n n^T) / |e|`` and ``t = R90 n``:
