@@ -23,11 +23,34 @@ import numpy as np
 
 from .params import InvalidParameterError
 
-__all__ = ["initialize", "is_process_zero", "share", "on_process_zero", "gather_strings"]
+__all__ = ["initialize", "split_cpu", "is_process_zero", "share", "on_process_zero", "gather_strings"]
 
 #: Bounds of the blocks :func:`share` sends (a power of two in between; a few compiled shapes in all).
 _MIN_BLOCK = 1 << 10
 _MAX_BLOCK = 1 << 24
+
+
+def split_cpu(count: int) -> None:
+    """Give this process ``count`` CPU devices (``jax_num_cpu_devices``) so that a sweep shards its chunks over
+    the cores; call it before any JAX computation. Refused (InvalidParameterError) when ``count`` is not an
+    integer >= 1, when XLA_FLAGS already sets ``--xla_force_host_platform_device_count`` to another count, or
+    when JAX has already started its backends with another count (e.g. a second call in one process)."""
+    import os
+    import re
+
+    if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
+        raise InvalidParameterError(f"cpu devices = {count!r} must be an integer >= 1")
+    forced = re.search(r"--xla_force_host_platform_device_count=(\d+)", os.environ.get("XLA_FLAGS", ""))
+    if forced and int(forced.group(1)) != count:
+        raise InvalidParameterError(f"cpu devices = {count} but XLA_FLAGS sets "
+                                    f"--xla_force_host_platform_device_count={forced.group(1)}; give one of them")
+    try:
+        jax.config.update("jax_num_cpu_devices", count)
+    except RuntimeError:  # backends already started: fine if they have that many CPU devices
+        have = len(jax.devices("cpu"))
+        if have != count:
+            raise InvalidParameterError(f"cpu devices = {count}: JAX already runs with {have} CPU device(s) in "
+                                        "this process (set it before any JAX computation)") from None
 
 
 def initialize(coordinator: str | None = None, num_processes: int | None = None, process_id: int | None = None,

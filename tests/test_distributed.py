@@ -3,8 +3,8 @@
 Two local processes of one CPU device each, started by ``experiments/slurm_sweep.sh`` in its local mode,
 run a sweep whose folder already holds one chunk (so they resume: process 0 alone reads the folder and
 shares what it finds), and their table (indices.csv, every array of results.npz) equals bit for bit
-that of one process with 2 forced host devices (the same 2-device mesh, so the same per-device
-programs). An error only process 0 can see (the folder holds another sweep) stops both processes with
+that of one process split into 2 CPU devices (``--cpu-devices 2``: the same 2-device mesh, so the same
+per-device programs). An error only process 0 can see (the folder holds another sweep) stops both processes with
 the same message, and so do processes given different sweeps; bad options are refused before any work.
 Every run has a timeout, and a hang kills its processes and fails.
 """
@@ -55,8 +55,8 @@ def _run(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess:
 
 def test_two_processes_resume_and_give_the_one_process_table(tmp_path):
     ref, out = tmp_path / "one_process", tmp_path / "two_processes"
-    one = _run([sys.executable, "-m", "jaxarray.cli", "sweep", *CASE, "--out", str(ref)],
-               _env(XLA_FLAGS="--xla_force_host_platform_device_count=2"))
+    one = _run([sys.executable, "-m", "jaxarray.cli", "sweep", *CASE, "--cpu-devices", "2", "--out", str(ref)],
+               _env())
     assert one.returncode == 0, one.stderr[-3000:]
 
     (out / "chunks").mkdir(parents=True)  # the middle chunk is already done

@@ -310,13 +310,26 @@ def test_cli_sweep_then_plot(tmp_path, rigid_sweep, capsys):
     assert "already holds a sweep" in capsys.readouterr().err
 
 
-def test_cli_sweep_rejects_bad_options(tmp_path, capsys):
+def test_cli_sweep_rejects_bad_options(tmp_path, capsys, monkeypatch):
     assert main(["sweep", "--grid", "5by5", "--out", str(tmp_path / "a")]) == 2
     assert "grid" in capsys.readouterr().err
     assert main(["sweep", "--vary", "nonsense=1,2", "--out", str(tmp_path / "b")]) == 2
     assert "unknown parameter" in capsys.readouterr().err
     assert main(["sweep", "--stiffness-range", "0.1", "-1", "--out", str(tmp_path / "c")]) == 2
-    assert not (tmp_path / "a").exists()
+    assert main(["sweep", "--cpu-devices", "0", "--out", str(tmp_path / "d")]) == 2
+    assert "--cpu-devices" in capsys.readouterr().err
+    flags = os.environ.get("XLA_FLAGS", "")
+    monkeypatch.setenv("XLA_FLAGS", f"{flags} --xla_force_host_platform_device_count=3")
+    assert main(["sweep", "--cpu-devices", "2", "--out", str(tmp_path / "e")]) == 2
+    assert "give one of them" in capsys.readouterr().err
+    monkeypatch.setenv("XLA_FLAGS", flags)
+    import jax
+
+    jax.devices()  # the backends are up (one CPU device): too late to split the CPU in this process
+    small = ["--grid", "2x2", "--t-end", "0.01"]
+    assert main(["sweep", "--cpu-devices", "7", *small, "--out", str(tmp_path / "f")]) == 2
+    assert "already runs with" in capsys.readouterr().err
+    assert not any((tmp_path / x).exists() for x in "adef")
 
 
 def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep, spread):

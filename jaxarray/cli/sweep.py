@@ -73,6 +73,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     series.add_argument("--no-series", dest="series", action="store_const", const=False,
                         help="keep only the indices")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.add_argument("--cpu-devices", type=count("--cpu-devices"), metavar="N",
+                    help="split this machine's CPU into N JAX devices and shard every chunk over them (e.g. the "
+                         "number of cores: the flexible 5x5 sweep takes ~57 s on 2 devices of a 2-core machine "
+                         "against ~109 s on one; README, Sweeps); a sweep resumed with --resume needs a device "
+                         "count that divides its stored chunk size. Default: the devices JAX starts with (one "
+                         "CPU device unless XLA_FLAGS=--xla_force_host_platform_device_count=N)")
     add_allow_large(sw)
     dist = sw.add_argument_group(
         "several processes (jax.distributed)",
@@ -125,8 +131,10 @@ def run(args: argparse.Namespace) -> int:
         multi = _check_processes(args)
         if not multi:
             check_writable(args.out, "--out", folder=True)
-    from ..multihost import initialize, is_process_zero, on_process_zero
+    from ..multihost import initialize, is_process_zero, on_process_zero, split_cpu
 
+    if args.cpu_devices is not None:
+        split_cpu(args.cpu_devices)
     if multi:  # before any JAX computation: nothing above starts a backend
         initialize(args.coordinator, args.num_processes, args.process_id, detect=args.distributed)
         on_process_zero(lambda: check_writable(args.out, "--out", folder=True))  # only process 0 writes
