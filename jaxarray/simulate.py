@@ -249,8 +249,14 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
 
     # Every carry leaf takes the batch axis of the design from the start (select(p, x, x) is x; XLA drops it), so
     # under vmap the scans' batching fixpoint converges in one pass instead of re-batching the bodies.
+    # Likewise every floating carry leaf takes a tangent under forward-mode AD with respect to K from the start
+    # (x + 0 K is x), so the scans' and loops' nonzero-tangent fixpoints also converge in one pass.
     ref = jnp.asarray(design.stiffness)
-    carry0 = jax.tree_util.tree_map(lambda x: jnp.where(ref == ref, x, x), carry0)
+    def batched(x):
+        x = jnp.where(ref == ref, x, x)
+        return x + 0.0 * ref if jnp.issubdtype(x.dtype, jnp.floating) else x
+
+    carry0 = jax.tree_util.tree_map(batched, carry0)
     first = sample(carry0)
     body = jax.checkpoint(one_output) if checkpoint else one_output
     final, samples = jax.lax.scan(body, carry0, jnp.arange(config.n_outputs))

@@ -251,7 +251,9 @@ class GeneralizedAlpha(eqx.Module):
             k, (_, _, dq) = c
             return (k < self.iterations) | (active & (k < self.max_iterations) & (dq > self.tol))
 
-        inf = jnp.full_like(state.a[0], jnp.inf)  # batched like the state (one batching pass of the loop)
+        # Batched like the state and, under forward-mode AD, with a tangent like it (inf + 0 a is inf): the loop's
+        # batching and nonzero-tangent fixpoints then converge in one pass.
+        inf = jnp.full_like(state.a[0], jnp.inf) + 0.0 * state.a[0]
         start = (state.a, state.lam, inf)
         if self.max_iterations > self.iterations:
             taken, carry = jax.lax.while_loop(needed, more, (jnp.zeros_like(inf, dtype=int), start))
