@@ -76,7 +76,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("--cpu-devices", type=count("--cpu-devices"), metavar="N",
                     help="split this machine's CPU into N JAX devices and shard every chunk over them (e.g. the "
                          "number of cores: the flexible 5x5 sweep takes ~57 s on 2 devices of a 2-core machine "
-                         "against ~109 s on one; README, Sweeps); a sweep resumed with --resume needs a device "
+                         "against ~109 s on one; README, Performance); a sweep resumed with --resume needs a device "
                          "count that divides its stored chunk size. Default: the devices JAX starts with (one "
                          "CPU device unless XLA_FLAGS=--xla_force_host_platform_device_count=N)")
     add_allow_large(sw)
