@@ -268,7 +268,12 @@ class ArraySystem(eqx.Module):
         """One clearance joint in its interface coordinates x = (e, slip): (generalized force
         (F_x, F_y, F_T), normal force)."""
         c = slip_force(x[:2], x_dot[:2], x_dot[2], approach_speed, params)
-        return jnp.concatenate([c.force, c.tangential[None]]), c.normal
+        return self._joint_vector(c), c.normal
+
+    @staticmethod
+    def _joint_vector(c) -> Float[Array, "3"]:
+        """A joint's generalized force conjugate to (e, slip): (F_x, F_y, F_T)."""
+        return jnp.concatenate([c.force, c.tangential[None]])
 
     def _hinge_torques(self, theta, theta_dot, state: MechanismState, params: Params, design: Design):
         """(total torque on each hinge angle, latch torque, cable-loop torque) [N m]."""
@@ -293,8 +298,7 @@ class ArraySystem(eqx.Module):
         only through its rate, so its column of df/dx is zero."""
         def one(x, x_dot, approach):
             c, jac = clearance_force_jacobian(x[:2], x_dot[:2], x_dot[2], approach, params)
-            f = jnp.concatenate([c.force, c.tangential[None]])
-            return jnp.concatenate([jac[:, :2], jnp.zeros((3, 1))], axis=1), jac[:, 2:], f
+            return jnp.concatenate([jac[:, :2], jnp.zeros((3, 1))], axis=1), jac[:, 2:], self._joint_vector(c)
         return jax.vmap(one)(joints, joints_dot, state.approach_speed)
 
     @staticmethod

@@ -59,6 +59,23 @@ def _block_indices(blocks: Blocks, n: int) -> list[np.ndarray]:
     return out
 
 
+def _apply_blocks(inverse: tuple[Array, ...], blocks: Blocks, b: Float[Array, " nm"]) -> Float[Array, " nm"]:
+    """``J_s^{-1} b`` block by block: each group's slices of the coordinates and constraints, reshaped to
+    ``(count, size)``, times its stacked inverses ``inverse``."""
+    if len(blocks) == 1 and blocks[0][2] == 1:  # dense
+        return inverse[0][0] @ b
+    n = sum(nb * count for nb, _, count in blocks)
+    coords, cons, c, m = [], [], 0, 0
+    for (nb, mb, count), inv_g in zip(blocks, inverse, strict=True):
+        part = jnp.concatenate([b[c:c + count * nb].reshape(count, nb),
+                                b[n + m:n + m + count * mb].reshape(count, mb)], axis=1)
+        x = jnp.einsum("kij,kj->ki", inv_g, part)
+        coords.append(x[:, :nb].reshape(-1))
+        cons.append(x[:, nb:].reshape(-1))
+        c, m = c + count * nb, m + count * mb
+    return jnp.concatenate(coords + cons)
+
+
 class IterationMatrix(eqx.Module):
     """The refreshed part of the iteration matrix: J_s^{-1} block by block (one stacked array per group of
     :data:`Blocks`), and for the fast interface coordinates G_f = ds_f/dq, Y = J_s^{-1} U, W = U^T Y with
@@ -71,20 +88,8 @@ class IterationMatrix(eqx.Module):
     blocks: Blocks = eqx.field(static=True)
 
     def apply_inverse(self, b: Float[Array, " nm"]) -> Float[Array, " nm"]:
-        """``J_s^{-1} b``, block by block: each group's slices of the coordinates and constraints, reshaped to
-        ``(count, size)``, times its stacked inverses."""
-        if len(self.blocks) == 1 and self.blocks[0][2] == 1:  # dense
-            return self.inverse[0][0] @ b
-        n = sum(nb * count for nb, _, count in self.blocks)
-        coords, cons, c, m = [], [], 0, 0
-        for (nb, mb, count), inverse in zip(self.blocks, self.inverse, strict=True):
-            part = jnp.concatenate([b[c:c + count * nb].reshape(count, nb),
-                                    b[n + m:n + m + count * mb].reshape(count, mb)], axis=1)
-            x = jnp.einsum("kij,kj->ki", inverse, part)
-            coords.append(x[:, :nb].reshape(-1))
-            cons.append(x[:, nb:].reshape(-1))
-            c, m = c + count * nb, m + count * mb
-        return jnp.concatenate(coords + cons)
+        """``J_s^{-1} b`` (:func:`_apply_blocks`)."""
+        return _apply_blocks(self.inverse, self.blocks, b)
 
     def solve(self, b: Float[Array, " nm"], hmat: Float[Array, "r r"] | None = None) -> Float[Array, " nm"]:
         """``J^{-1} b`` for ``J = J_s + U H U^T`` by the Woodbury identity: ``x0 - Y H u`` with
@@ -199,12 +204,11 @@ class GeneralizedAlpha(eqx.Module):
         js = jnp.block([[s, gq.T], [gq, jnp.zeros((m, m))]])
         blocks = problem.blocks or ((state.q.shape[0], m, 1),)
         # One LAPACK inverse per block (a batched LU on several host devices can deadlock XLA's CPU runtime).
-        inverse = tuple(jnp.stack([inv(js if len(blocks) == 1 else js[np.ix_(rows, rows)]) for rows in idx])
+        inverse = tuple(jnp.stack([inv(js if len(rows) == js.shape[0] else js[np.ix_(rows, rows)]) for rows in idx])
                         for idx in _block_indices(blocks, state.q.shape[0]))
         g_fast = g[:nf]
         u = jnp.concatenate([g_fast.T, jnp.zeros((m, nf))])
-        matrix = IterationMatrix(inverse=inverse, y=u, w=jnp.zeros((nf, nf)), g=g_fast, blocks=blocks)
-        y = jax.vmap(matrix.apply_inverse, in_axes=1, out_axes=1)(u)
+        y = jax.vmap(lambda col: _apply_blocks(inverse, blocks, col), in_axes=1, out_axes=1)(u)
         return IterationMatrix(inverse=inverse, y=y, w=u.T @ y, g=g_fast, blocks=blocks)
 
     def step(self, problem: StepProblem, state: AlphaState, matrix: IterationMatrix, active=True):

@@ -41,10 +41,16 @@ class ContactForce(eqx.Module):
     tangential: Float[Array, ""]
 
 
-def penetration(e, e_dot, params: Params):
-    """(delta [m], delta_dot [m/s], unit normal n) of eccentricity ``e`` and its rate."""
+def _contact_frame(e, params: Params):
+    """(smoothed |e| [m], unit normal n, tangent t = R90 n) of eccentricity ``e``."""
     length = jnp.sqrt(e @ e + params.normal_epsilon**2)
     n = e / length
+    return length, n, jnp.stack([-n[1], n[0]])
+
+
+def penetration(e, e_dot, params: Params):
+    """(delta [m], delta_dot [m/s], unit normal n) of eccentricity ``e`` and its rate."""
+    length, n, _ = _contact_frame(e, params)
     return length - params.clearance, n @ e_dot, n
 
 
@@ -76,9 +82,8 @@ def slip_force(e: Float[ArrayLike, "2"], e_dot: Float[ArrayLike, "2"], slip: Arr
                params: Params) -> ContactForce:
     """Contact and friction forces of one clearance joint from its eccentricity, the eccentricity's rate
     and the slip rate (:func:`slip_rate`) (MODEL.md §3)."""
-    delta, delta_dot, n = penetration(e, e_dot, params)
-    t = jnp.stack([-n[1], n[0]])
-    fn = normal_force(delta, delta_dot, approach_speed, params)
+    length, n, t = _contact_frame(e, params)
+    fn = normal_force(length - params.clearance, n @ e_dot, approach_speed, params)
     ft = -params.friction * friction_ratio(e_dot @ t + slip, params) * fn
     return _contact_force(fn, ft, n, t, params)
 
@@ -114,12 +119,9 @@ def clearance_force_jacobian(e: Float[ArrayLike, "2"], e_dot: Float[ArrayLike, "
     ``d v_T = P R90^T e_dot . de + t . de_dot + d slip``; ``F = -F_N n + F_T t``,
     ``F_T = -mu F_N g(v_T)``. The derivatives of the scalar laws ``F_N(delta, delta_dot)`` and ``g`` come from
     autodiff, the rest is written out: a fraction of the cost of a forward-mode Jacobian over the inputs."""
-    length = jnp.sqrt(e @ e + params.normal_epsilon**2)
-    n = e / length
-    t = jnp.stack([-n[1], n[0]])
-    delta, delta_dot = length - params.clearance, n @ e_dot
+    length, n, t = _contact_frame(e, params)
     fn, (fn_delta, fn_rate) = jax.value_and_grad(normal_force, argnums=(0, 1))(
-        delta, delta_dot, approach_speed, params)
+        length - params.clearance, n @ e_dot, approach_speed, params)
     g, g_v = jax.value_and_grad(friction_ratio)(e_dot @ t + slip, params)
     ft = -params.friction * g * fn
     proj = (jnp.eye(2) - jnp.outer(n, n)) / length
