@@ -207,7 +207,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
           resume: bool = False, chunk_size: int | None = None, series: bool = False,
           devices: Sequence[Any] | None = None, progress: bool = True,
           on_chunk: Callable[[int, int], None] | None = None,
-          grid_shape: tuple[int, int] | None = None) -> SweepResult:
+          grid_shape: tuple[int, int] | None = None, pad: bool = False) -> SweepResult:
     """Simulate every design and compute its indices.
 
     params: shared values, or per-design values for any field (a leading axis of length N; see
@@ -215,7 +215,9 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
     out: folder for the chunk checkpoints and final files (None: in memory only). resume: continue
     a sweep in ``out`` (the same designs, params and config are required). chunk_size: designs per
     compiled call (rounded up to a multiple of the device count; default 25 per device, at most N
-    rounded up); the last chunk is padded. series: also keep each design's time series
+    rounded up); the last chunk is padded. pad: keep chunk_size even where it exceeds N (the one chunk is
+    padded), so that sweeps of fewer designs reuse the program compiled for that chunk size. series: also
+    keep each design's time series
     (theta, psi, contact_force_peak, lock_torque, ccl_torque, ... at the output interval).
     devices: the devices to shard over (default: all of ``jax.devices()``). on_chunk(k, n_chunks)
     is called after chunk k is stored. grid_shape: the (n_K, n_theta) shape of a
@@ -228,7 +230,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
     config = Config() if config is None else config
     try:  # every check before any work; several processes first agree that they run one and the same sweep
         n, batched, devices, chunk_size, fp, design_arrays, varied = _checked(
-            params, designs, config, chunk_size, devices, series, grid_shape)
+            params, designs, config, chunk_size, devices, series, grid_shape, pad)
         token = json.dumps([fp, [d.id for d in devices], chunk_size, out is None, bool(resume)])
         error = None
     except Exception as e:  # noqa: BLE001 - re-raised below, after the other processes know
@@ -310,7 +312,8 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
 
 
 def _checked(params: Params, designs: Design, config: Config, chunk_size: int | None,
-             devices: Sequence[Any] | None, series: bool, grid_shape: tuple[int, int] | None) -> tuple:
+             devices: Sequence[Any] | None, series: bool, grid_shape: tuple[int, int] | None,
+             pad: bool = False) -> tuple:
     """The checks of :func:`sweep` before any work; returns (n, batched, devices, chunk_size, fingerprint,
     design arrays, varied arrays)."""
     n = _n_designs(designs)
@@ -333,7 +336,9 @@ def _checked(params: Params, designs: Design, config: Config, chunk_size: int | 
         chunk_size = min(25 * nd, -(-n // nd) * nd)
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise InvalidParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
-    chunk_size = min(-(-chunk_size // nd) * nd, -(-n // nd) * nd)  # never more designs than the sweep has
+    chunk_size = -(-chunk_size // nd) * nd
+    if not pad:
+        chunk_size = min(chunk_size, -(-n // nd) * nd)  # never more designs than the sweep has
 
     design_arrays = {"stiffness": np.asarray(designs.stiffness, float),
                      "residual_preload": np.asarray(designs.residual_preload, float)}
@@ -406,9 +411,10 @@ def describe_progress(out: str | os.PathLike) -> dict[str, int]:
 
 
 def sweep_indices(params: Params, designs: Design, config: Config, *, out: str | os.PathLike | None = None,
-                  chunk_size: int | None = None, progress: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray]:
+                  chunk_size: int | None = None, pad: bool = False,
+                  progress: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The indices (name -> (N,)) and status bits (N,) of a :func:`sweep` without time series, resumable in
     ``out`` when given: the simulator the optimizers call for their verification and sampling batches."""
     r = sweep(params, designs, config, out=out, resume=out is not None, series=False, chunk_size=chunk_size,
-              progress=progress)
+              pad=pad, progress=progress)
     return {k: np.asarray(r.indices[k], float) for k in INDEX_NAMES}, np.asarray(r.status, int)

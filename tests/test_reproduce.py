@@ -26,15 +26,16 @@ SEED_ARTIFACTS = [f"fig{k:02d}" for k in range(8, 20)] + ["table2", "table3", "t
 #: damped panels (2e-2 s), so that a 1.6 s horizon holds latching, the window and settling (flexible T_s
 #: 0.22-0.25 s at the corners, measured; the rigid panels settle at once in that band, T_s = 0); 2 held-out
 #: Sobol designs (the fresh stage runs) and 2 rounds with a tolerance no surrogate meets, so the refinement
-#: round runs too. The real `reproduce --quick` is the README's first command and runs with `-m slow`
-#: (test_quick_preview_runs_end_to_end).
+#: round runs too; the held-out and verification stages padded to the chunk of 4, so they reuse the
+#: ensemble's and the first held-out stage's programs. The real `reproduce --quick` is the README's first
+#: command and runs with `-m slow` (test_quick_preview_runs_end_to_end).
 PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2, settle_tolerance=0.03,
                    panel_damping=2e-2, latch_free_play=0.005)
 OPT = HierarchicalSettings(latch_range=(0.7, 0.95), asa_chains=4, asa_evaluations=200, population_size=16,
                            generations=10, n_verify=1, tolerance=1e-6, max_rounds=2, ts_weight_factors=(1.0, 4.0))
 SETTINGS = StudySettings(grid=(2, 2), stiffness_range=(0.3, 0.5), preload_range=(1.5 * math.pi, 2.5 * math.pi),
                          t_end=1.6, n_fresh=2, optimization=OPT, example_design=(0.4, 2.0 * math.pi),
-                         series_stiffness=(0.3, 0.5), chunk_size=4)
+                         series_stiffness=(0.3, 0.5), chunk_size=4, pad_to_chunk=True)
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +111,8 @@ def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
 def test_the_held_out_and_refinement_stages_ran(study):
     rec = json.loads((study / "reproduce.json").read_text())
     assert {"fresh_flexible", "fresh_rigid"} <= set(rec["stages"])
+    padded = [*study.glob("fresh/*/sweep.json"), *study.glob("optimize/*/verify/round_*/sweep.json")]
+    assert len(padded) == 6 and all(json.loads(f.read_text())["chunk_size"] == 4 for f in padded)
     errors = json.loads((study / "surrogate" / "errors.json").read_text())
     for system in ("flexible", "rigid"):
         assert len(errors[system]["Sobol"]["latch_time"]) == SETTINGS.n_fresh

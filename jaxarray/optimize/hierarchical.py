@@ -400,14 +400,18 @@ def _choices(front: ParetoFront, surrogates: dict[str, RBFSurrogate], settings: 
 Simulator = Callable[[np.ndarray, int], tuple[dict[str, np.ndarray], np.ndarray]]
 
 
-def verification_simulator(result: SweepResult, out: str | Path | None, progress: bool = True) -> Simulator:
+def verification_simulator(result: SweepResult, out: str | Path | None, progress: bool = True,
+                           chunk_size: int | None = None) -> Simulator:
     """Simulate designs x (v, 2) = (K, theta_r/pi) with the sweep's params and config; round r's runs are
-    stored in ``out/round_r`` (resumable) when ``out`` is given. Returns (indices, status)."""
+    stored in ``out/round_r`` (resumable) when ``out`` is given. chunk_size: pad every round to this many
+    designs, so that all rounds run one compiled program (None: each round compiles its own size).
+    Returns (indices, status)."""
     from ..sweeps import sweep_indices
 
     def simulate(x: np.ndarray, number: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
         where = None if out is None else Path(out) / f"round_{number}"
-        return sweep_indices(result.params, x_to_design(x), result.config, out=where, chunk_size=len(x),
+        return sweep_indices(result.params, x_to_design(x), result.config, out=where,
+                             chunk_size=len(x) if chunk_size is None else chunk_size, pad=chunk_size is not None,
                              progress=progress)
 
     return simulate

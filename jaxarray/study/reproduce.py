@@ -40,7 +40,7 @@ from ..config import Config
 from ..design import PRELOAD_RANGE, STIFFNESS_RANGE, design_grid, sobol_designs
 from ..findings import ENSEMBLE_PERTURBATIONS, check, ensemble_designs, ensemble_median
 from ..optimize.archive import ArchiveError, load_optimization_archive, save_optimization_archive
-from ..optimize.hierarchical import HierarchicalSettings, Optimization, optimize_design
+from ..optimize.hierarchical import HierarchicalSettings, Optimization, optimize_design, verification_simulator
 from ..optimize.report import fit_targets, optimization_summary, save_optimization
 from ..params import Design, Params
 from ..results import SweepResult, jsonable, load_sweep, write_json, write_text
@@ -73,7 +73,10 @@ class StudySettings:
     designs per compiled sweep call (None: the sweep's default, 25 per device, the whole 5 x 5 grid at once:
     a flexible batch of 5 costs ~2.4x per design-step what one of 25 does on 2 cores, so smaller chunks buy
     finer resumption at that price; not part of the study's fingerprint, and a resumed sweep keeps the
-    chunking it was started with); quick: the coarse preview.
+    chunking it was started with); pad_to_chunk: pad the held-out and verification stages to chunk_size, so
+    that they run the program compiled for the ensemble / the first of them instead of compiling their own
+    sizes (pays where compiling costs more than simulating the padding: short horizons, as in the tests;
+    not part of the fingerprint either); quick: the coarse preview.
     """
 
     grid: tuple[int, int] = (5, 5)
@@ -85,6 +88,7 @@ class StudySettings:
     example_design: tuple[float, float] = (0.2, math.pi)
     series_stiffness: tuple[float, ...] = (0.1, 0.2)
     chunk_size: int | None = None
+    pad_to_chunk: bool = False
     quick: bool = False
 
     def __post_init__(self):
@@ -100,6 +104,8 @@ class StudySettings:
             raise ValueError(f"n_fresh must be >= 0, got {self.n_fresh}")
         if self.chunk_size is not None and int(self.chunk_size) < 1:
             raise ValueError(f"chunk_size must be >= 1, got {self.chunk_size}")
+        if self.pad_to_chunk and self.chunk_size is None:
+            raise ValueError("pad_to_chunk needs a chunk_size")
 
     @classmethod
     def quick_preview(cls, **changes: Any) -> StudySettings:
@@ -133,7 +139,7 @@ class StudySettings:
 
     def fingerprint(self) -> dict[str, Any]:
         """What a stored study must agree on to be reused: everything but the chunking."""
-        return {k: v for k, v in self.as_dict().items() if k != "chunk_size"}
+        return {k: v for k, v in self.as_dict().items() if k not in ("chunk_size", "pad_to_chunk")}
 
 
 def _digest(obj: Any) -> str:
@@ -275,8 +281,11 @@ class Study:
         if self.settings.n_fresh == 0:
             return None
         where = self.out / "fresh" / system
+        s = self.settings
         return self._stage(f"fresh_{system}", lambda: sweep(self.params, self.fresh_designs(), self.config(system),
-                                                            out=where, resume=True, progress=self.progress),
+                                                            out=where, resume=True, progress=self.progress,
+                                                            chunk_size=s.chunk_size if s.pad_to_chunk else None,
+                                                            pad=s.pad_to_chunk),
                            lambda: load_sweep(where))
 
     def optimization(self, system: str) -> Optimization:
@@ -289,8 +298,11 @@ class Study:
             reference = None
             if system == "rigid":
                 reference = optimization_summary(self.optimization("flexible"))
-            opt = optimize_design(result, self.settings.optimization, simulate=True, verify_dir=where / "verify",
-                                  progress=self.progress, log=lambda line: self.log(f"optimize {system}: {line}"))
+            s = self.settings
+            simulate = verification_simulator(result, where / "verify", self.progress,
+                                              chunk_size=s.chunk_size if s.pad_to_chunk else None)
+            opt = optimize_design(result, s.optimization, simulate=simulate, progress=self.progress,
+                                  log=lambda line: self.log(f"optimize {system}: {line}"))
             save_optimization(where, opt, reference)
             save_optimization_archive(archive, opt)
             return opt
