@@ -4,9 +4,11 @@
     python benchmarks/step_ab.py HEAD~1                  # microseconds per design-step, compile, a few results
     python benchmarks/step_ab.py HEAD~1 --joints ideal
 
-The revision is checked out into a temporary git worktree; both runs print their compile time, step time,
-Newton iterations per design-step and two results, which must agree to round-off when the change is numerics-free.
-Timings on a 2-core machine vary by ~+-15 % between runs: run it twice.
+The revision is checked out into a temporary git worktree; both sides print their compile time, Newton
+iterations per design-step and two results, which must agree to round-off when the change is numerics-free; then
+their timed runs alternate (A, B, A, B, ...), so that both see the same machine load (on a shared 2-core machine
+single runs vary by up to 2x, mostly time stolen by other virtual machines, which CPU time does not count), and
+each side's best run is its step time, in wall and in CPU time of the process.
 """
 
 from __future__ import annotations
@@ -30,13 +32,14 @@ p = ja.Params()
 d = ja.Design(stiffness=jnp.linspace(0.1, 0.5, 25), residual_preload=jnp.linspace(0.5, 2.5, 25) * math.pi)
 fn = jax.jit(jax.vmap(lambda dd: simulate_unchecked(p, dd, cfg)))
 t0 = time.perf_counter(); c = fn.lower(d).compile(); tc = time.perf_counter() - t0
-jax.block_until_ready(c(d))
-ts = []
-for _ in range(2):
-    t1 = time.perf_counter(); r = jax.block_until_ready(c(d)); ts.append(time.perf_counter() - t1)
-print(f"{ja.__file__}: compile {tc:.1f} s, step {min(ts) / cfg.n_steps / 25 * 1e6:.2f} us/design-step, "
+r = jax.block_until_ready(c(d))
+print(f"{ja.__file__}: compile {tc:.1f} s, "
       f"Newton {float(jnp.mean(r.newton_iterations)):.4f}/step, F_max {float(jnp.max(r.contact_force_peak)):.9g} N, "
-      f"theta {float(r.theta[0, -1, 0]):.12g} rad")
+      f"theta {float(r.theta[0, -1, 0]):.12g} rad", flush=True)
+for line in sys.stdin:  # one timed run per request, so that the parent can interleave the two programs
+    t1, c1 = time.perf_counter(), time.process_time(); jax.block_until_ready(c(d))
+    scale = 1e6 / cfg.n_steps / 25
+    print(f"{(time.perf_counter() - t1) * scale:.3f} {(time.process_time() - c1) * scale:.3f}", flush=True)
 """
 
 
@@ -46,18 +49,34 @@ def main() -> None:
     ap.add_argument("--system", default="flexible", choices=["flexible", "rigid"])
     ap.add_argument("--joints", default="clearance", choices=["clearance", "ideal"])
     ap.add_argument("--t-end", type=float, default=0.3, help="simulated horizon [s] (default 0.3)")
+    ap.add_argument("--rounds", type=int, default=5, help="timed runs of each side, interleaved (default 5)")
     args = ap.parse_args()
     case = [args.system, args.joints, str(args.t_end)]
     with tempfile.TemporaryDirectory() as tmp:
         other = Path(tmp) / "other"
         subprocess.run(["git", "worktree", "add", "--detach", "-q", str(other), args.revision], cwd=ROOT, check=True)
+        children = {}
         try:
             for label, tree in ((args.revision, other), ("working tree", ROOT)):
                 env = dict(os.environ, PYTHONPATH=str(tree))
-                out = subprocess.run([sys.executable, "-c", _CHILD, *case], env=env, capture_output=True, text=True,
-                                     check=True, cwd=tmp)
-                print(f"{label:14s} {out.stdout.strip()}")
+                child = subprocess.Popen([sys.executable, "-c", _CHILD, *case], env=env, stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, text=True, cwd=tmp)
+                print(f"{label:14s} {child.stdout.readline().strip()}", flush=True)  # compiled: wait before the next
+                children[label] = child
+            times = {label: [] for label in children}
+            for _ in range(args.rounds):  # A, B, A, B, ...: both see the same machine load
+                for label, child in children.items():
+                    child.stdin.write("run\n")
+                    child.stdin.flush()
+                    times[label].append(tuple(map(float, child.stdout.readline().split())))
+            for label, ts in times.items():
+                wall, cpu = zip(*ts, strict=True)
+                print(f"{label:14s} step {min(wall):.2f} us/design-step wall, {min(cpu):.2f} CPU (best of {len(ts)}; "
+                      f"wall {list(wall)})")
         finally:
+            for child in children.values():
+                child.stdin.close()
+                child.wait()
             subprocess.run(["git", "worktree", "remove", "--force", str(other)], cwd=ROOT, check=False)
 
 
