@@ -1,8 +1,8 @@
 """Newton stopping rule behind ``Config.newton_iterations`` / ``newton_stop_tol``: the indices of five
-designs with the default rule (one iteration, more while the last correction exceeds 1e-9) and with the
-rule of before (three fixed iterations, more only above 1e-5), each against a converged reference (three
-iterations, then on to 1e-10), and the reference's own time-step error (the change on halving dt). Each model
-at its default dt.
+designs with the default rule (one iteration, more while the last correction exceeds 1e-9, the iteration
+matrix refreshed every 2 ms) and with the rule of before (three fixed iterations, more only above 1e-5), each
+against a converged reference (three iterations, then on to 1e-10, the matrix refreshed at every 1 ms output),
+and the reference's own time-step error (the change on halving dt). Each model at its default dt.
 
     python benchmarks/newton_iterations.py --out benchmarks/results/newton_iterations.json
     python benchmarks/newton_iterations.py --only flexible-clearance --t-end 2
@@ -27,11 +27,12 @@ from jaxarray.simulate import simulate_unchecked
 CASES = ["flexible-clearance", "flexible-ideal", "rigid-clearance", "rigid-ideal"]
 DESIGNS = [(0.2, 1.0), (0.1, 0.5), (0.5, 2.5), (0.3, 1.5), (0.4, 2.0)]  # (K [N m/rad], theta_r / pi)
 INDICES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
-#: (label, newton_iterations, newton_stop_tol, dt factor, relative change of K): the last variant moves K by
-#: 1e-12 of itself, for the spread that round-off alone makes in a chaotic index (rigid clearance joints).
-VARIANTS = [("reference", 3, 1e-10, 1.0, 0.0), ("default", 1, 1e-9, 1.0, 0.0),
-            ("before (three fixed)", 3, 1e-5, 1.0, 0.0), ("reference at dt / 2", 3, 1e-10, 0.5, 0.0),
-            ("reference, K (1 + 1e-12)", 3, 1e-10, 1.0, 1e-12)]
+#: (label, newton_iterations, newton_stop_tol, dt factor, relative change of K, refresh_interval): the
+#: references refresh the iteration matrix at every 1 ms output, the default every 2 ms; the last variant
+#: moves K by 1e-12 of itself, for the spread that round-off alone makes in a chaotic index (clearance joints).
+VARIANTS = [("reference", 3, 1e-10, 1.0, 0.0, 1e-3), ("default", 1, 1e-9, 1.0, 0.0, None),
+            ("before (three fixed)", 3, 1e-5, 1.0, 0.0, 1e-3), ("reference at dt / 2", 3, 1e-10, 0.5, 0.0, 1e-3),
+            ("reference, K (1 + 1e-12)", 3, 1e-10, 1.0, 1e-12, 1e-3)]
 
 
 def run_case(case: str, t_end: float) -> dict:
@@ -41,9 +42,9 @@ def run_case(case: str, t_end: float) -> dict:
     ths = jnp.array([d[1] for d in DESIGNS]) * math.pi
     dt0 = ja.Config(system=system, joints=joints).dt
     rows = []
-    for label, nit, tol, factor, dk in VARIANTS:
+    for label, nit, tol, factor, dk, refresh in VARIANTS:
         cfg = ja.Config(system=system, joints=joints, t_end=t_end, dt=dt0 * factor, newton_iterations=nit,
-                        newton_stop_tol=tol)
+                        newton_stop_tol=tol, refresh_interval=refresh)
 
         def one(k, th, cfg=cfg):
             r = simulate_unchecked(params, ja.Design(k, th), cfg)
@@ -53,6 +54,7 @@ def run_case(case: str, t_end: float) -> dict:
         iters, ind = jax.block_until_ready(jax.jit(jax.vmap(one))(ks * (1.0 + dk), ths))
         wall = time.perf_counter() - t0
         row = dict(variant=label, newton_iterations=nit, newton_stop_tol=tol, dt=cfg.dt, stiffness_change=dk,
+                   refresh_interval=cfg.outputs_per_refresh * cfg.output_interval,
                    wall_s=wall, mean_iterations=np.asarray(iters).tolist(), status=np.asarray(ind.status).tolist())
         row.update({n: np.asarray(getattr(ind, n)).tolist() for n in INDICES})
         rows.append(row)

@@ -11,7 +11,7 @@ from typing import Literal
 
 from .params import InvalidParameterError
 
-__all__ = ["Config", "DEFAULT_DT", "MAX_STEPS"]
+__all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS"]
 
 
 #: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
@@ -27,6 +27,18 @@ _MULTIPLE_RTOL = 1e-9
 #: studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 3e-5 s).
 DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
               ("flexible", "ideal"): 5.0e-5, ("rigid", "ideal"): 1.0e-4}
+#: Longest default interval between refreshes of the Newton iteration matrix [s]
+#: (``benchmarks/refresh_interval.py`` -> ``benchmarks/results/refresh_interval.json``: 25 designs, 1.3 s, each
+#: model against a converged reference). The refresh (the bodies' tangent stiffness and damping by forward mode,
+#: the slow interface blocks, the inverse of J_s) costs ~110 us per design with clearance joints and ~210 us with
+#: ideal ones (2 cores), a large share of a step when it ran at every 1 ms output (every 20 steps with flexible
+#: ideal joints). The contact, hinge and latch terms are exact at every Newton iteration (Woodbury) whatever the
+#: interval, so only the panels' stiffness and damping go stale. At 2 ms the runs stay within 1.6e-6 rad (theta)
+#: and 1.5e-3 (F_max, relative) of the reference with clearance joints, 2.7e-6 rad and 4.1e-4 with ideal ones:
+#: 2-3.5 times the distance of a refresh at every output (the Newton rule's own error), far inside the time-step
+#: error (F_max 9 % and 25 % on halving dt). At 4 ms one flexible ideal-joint design moves by 1.4e-4 rad and 2 %
+#: in F_max (100 times), so 4 ms is not the default; pass it for exploratory sweeps.
+DEFAULT_REFRESH_INTERVAL = 2.0e-3
 #: Most time steps one run may take (1e9 steps of 2e-5 s is 5.5 hours of simulated time).
 MAX_STEPS = 10**9
 
@@ -60,9 +72,12 @@ class Config:
     (2e-5 s with clearance joints; with ideal joints 5e-5 s flexible, 1e-4 s rigid), and
     :meth:`replace` of ``system`` or ``joints`` carries a dt left at its model default over to the new
     model's default. output_interval: sampling interval
-    of the outputs [s]; the iteration matrix is refreshed once per output interval. Values that are
-    not whole multiples (to 1e-9) are refused with the nearest valid ones, so the outputs are
-    sampled where their times say.
+    of the outputs [s]. refresh_interval: simulated time between refreshes of the Newton iteration
+    matrix [s], a whole number of output intervals that divides t_end; ``None`` (the default) takes the
+    longest such interval not above :data:`DEFAULT_REFRESH_INTERVAL` (2 ms: 2 outputs of 1 ms where t_end
+    is a whole number of them, else 1). It changes only how fast Newton converges, not what it
+    converges to. Values that are not whole multiples (to 1e-9) are refused with the nearest valid ones,
+    so the outputs are sampled where their times say.
     rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping).
     newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
     most a step may take while its last correction stays above newton_stop_tol.
@@ -93,6 +108,7 @@ class Config:
     t_end: float = 8.0
     dt: float | None = None
     output_interval: float = 1.0e-3
+    refresh_interval: float | None = None
     rho_inf: float = 0.8
     newton_iterations: int = 1
     newton_max_iterations: int = 20
@@ -140,6 +156,12 @@ class Config:
             )
         _check_multiple("output_interval", self.output_interval, "dt", self.dt)
         _check_multiple("t_end", self.t_end, "output_interval", self.output_interval)
+        if self.refresh_interval is not None:
+            v = self.refresh_interval
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InvalidParameterError(f"refresh_interval = {v!r} must be a finite number > 0 (or None)")
+            _check_multiple("refresh_interval", v, "output_interval", self.output_interval)
+            _check_multiple("t_end", self.t_end, "refresh_interval", v)
         if self.n_steps > MAX_STEPS:
             raise InvalidParameterError(
                 f"t_end / dt = {self.t_end!r} / {self.dt!r} is {self.n_steps:.3g} steps, more than {MAX_STEPS:.0e}"
@@ -154,6 +176,14 @@ class Config:
     def n_outputs(self) -> int:
         """Output samples after the initial one (the run covers n_outputs * output_interval)."""
         return max(1, round(self.t_end / (self.steps_per_output * self.dt)))
+
+    @property
+    def outputs_per_refresh(self) -> int:
+        """Output intervals between two refreshes of the iteration matrix (``refresh_interval``)."""
+        if self.refresh_interval is not None:  # a whole multiple that divides t_end (checked)
+            return round(self.refresh_interval / self.output_interval)
+        most = max(1, math.floor(DEFAULT_REFRESH_INTERVAL / self.output_interval * (1 + _MULTIPLE_RTOL)))
+        return max(k for k in range(1, most + 1) if self.n_outputs % k == 0)
 
     @property
     def n_steps(self) -> int:

@@ -14,7 +14,7 @@ N m/rad; residual_preload: rad; Params fields: see :class:`jaxarray.Params`).
 
 Modes: forward (``jax.jacfwd``, one tangent per parameter; works with the Newton while-loop) or
 reverse (``jax.jacrev`` over the five indices, with the outer scan checkpointed so memory is one
-carry per output sample; needs ``newton_max_iterations == newton_iterations``, because a
+carry per refresh of the iteration matrix; needs ``newton_max_iterations == newton_iterations``, because a
 ``while_loop`` has no reverse-mode rule).
 """
 

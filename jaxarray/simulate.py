@@ -1,18 +1,19 @@
 """``simulate(params, design, config)``: one deployment, a pure function of arrays.
 
-Nested ``lax.scan``: the outer scan is over output samples (the iteration matrix is refreshed
-at each), the inner over time steps. Peak contact force, peak lock torque and the contact
-impulse are accumulated at every step, so indices computed from the samples do not miss
-short impacts. A run whose state turns non-finite or whose Newton correction stays above
-``config.newton_tol`` is frozen and flagged with the time it failed.
+Nested ``lax.scan``: the outermost over refreshes of the iteration matrix (every
+``config.outputs_per_refresh`` output samples), the middle one over output samples, the inner over
+time steps. Peak contact force, peak lock torque and the contact impulse are accumulated at every
+step, so indices computed from the samples do not miss short impacts. A run whose state turns
+non-finite or whose Newton correction stays above ``config.newton_tol`` is frozen and flagged with
+the time it failed.
 
 For the smooth indices (:func:`jaxarray.indices.smooth_indices`), when a ``softmax_temperature`` is
 given, the steps also accumulate a soft maximum of the contact force and of |lock torque| (the
 p-norm over all steps, p = 1 / ``softmax_temperature``, kept as a running log-sum-exp of
 ``log(F) / temperature``) and the latch crossing times interpolated linearly within the crossing
 step (without one, the hot path does none of this and those outputs are NaN). ``checkpoint=True``
-rematerializes each output interval (``jax.checkpoint`` around the outer-scan body), so
-reverse-mode differentiation stores only the output-interval carries.
+rematerializes each refresh interval (``jax.checkpoint`` around the outermost scan's body), so
+reverse-mode differentiation stores only the carries at the refreshes.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from .config import Config
-from .integrators import AlphaState, GeneralizedAlpha
+from .integrators import AlphaState, GeneralizedAlpha, IterationMatrix
 from .integrators.generalized_alpha import StepProblem
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params, validate_single
 from .system import ArraySystem, MechanismState
@@ -116,8 +117,8 @@ def simulate(params: Params, design: Design, config: Config | None = None, *, ch
     """Simulate one deployment. Values are validated first when they are concrete (not traced).
 
     Compiles once per ``config`` (default: ``Config()``) and ``checkpoint``; vmap over any field of
-    ``params`` or ``design``. checkpoint: rematerialize each output interval in reverse mode (memory
-    ~ one carry per output sample instead of every step's residuals). softmax_temperature: 1/p of
+    ``params`` or ``design``. checkpoint: rematerialize each refresh interval in reverse mode (memory
+    ~ one carry per refresh instead of every step's residuals). softmax_temperature: 1/p of
     the p-norm soft maxima in the Result [-] (> 0; e.g. 1e-3); None (default): no smooth outputs.
     """
     config = Config() if config is None else config
@@ -240,12 +241,17 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
             q=a.q,
         )
 
-    def one_output(carry: _Carry, k):
-        matrix = integ.iteration_matrix(step_problem(system, params, design, carry.mech), carry.alpha)
+    def one_output(matrix: IterationMatrix, carry: _Carry, k):
         carry = eqx.tree_at(lambda c: (c.peak_force, c.peak_lock), carry, (carry.force, jnp.abs(carry.lock)))
         carry, _ = jax.lax.scan(lambda c, i: (one_step(matrix, c, i), None), carry,
                                 k * nsub + jnp.arange(nsub))
         return carry, sample(carry)
+
+    every = config.outputs_per_refresh
+
+    def one_refresh(carry: _Carry, g):
+        matrix = integ.iteration_matrix(step_problem(system, params, design, carry.mech), carry.alpha)
+        return jax.lax.scan(lambda c, k: one_output(matrix, c, k), carry, g * every + jnp.arange(every))
 
     # Every carry leaf takes the batch axis of the design from the start (select(p, x, x) is x; XLA drops it), so
     # under vmap the scans' batching fixpoint converges in one pass instead of re-batching the bodies.
@@ -258,8 +264,9 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
 
     carry0 = jax.tree_util.tree_map(batched, carry0)
     first = sample(carry0)
-    body = jax.checkpoint(one_output) if checkpoint else one_output
-    final, samples = jax.lax.scan(body, carry0, jnp.arange(config.n_outputs))
+    body = jax.checkpoint(one_refresh) if checkpoint else one_refresh
+    final, samples = jax.lax.scan(body, carry0, jnp.arange(config.n_outputs // every))
+    samples = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), samples)
     series = {key: jnp.concatenate([first[key][None], samples[key]]) for key in first}
     return Result(
         t=jnp.arange(config.n_outputs + 1) * (nsub * h),

@@ -75,7 +75,8 @@ NO_MODEL_ROW = {
     "hook_stiffness_ratio", "hook_damping_ratio", "latch_damping_depth", "latch_overtravel", "latch_dwell",
     "ccl_pulley_radius", "ccl_pretension",
     # Config: model choices and numerical settings
-    "system", "joints", "n_panels", "t_end", "dt", "output_interval", "newton_iterations", "newton_max_iterations",
+    "system", "joints", "n_panels", "t_end", "dt", "output_interval", "refresh_interval", "newton_iterations",
+    "newton_max_iterations",
     "newton_tol", "newton_stop_tol", "gauss_points", "ccl", "settle_angle", "settle_measure",
 }
 TABLES = {"Params": ("(`jaxarray.Params`)", ja.Params), "Config": ("(`jaxarray.Config`)", ja.Config),
@@ -137,6 +138,9 @@ def test_every_field_has_its_default(tables, kind):
     for name in names:
         value = getattr(defaults, name)
         entries = _default(rows[name]["default"])
+        if value is None:  # a default resolved from other fields (refresh_interval)
+            assert entries == ["None"], f"{kind}.{name}: guide says {entries}, code None"
+            continue
         if isinstance(value, str):
             assert entries == [value], f"{kind}.{name}: guide says {entries}, code {value!r}"
             continue

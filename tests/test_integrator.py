@@ -67,6 +67,24 @@ def test_one_trace_per_configuration():
         counted(ja.Params().replace(bearing_radius=0.01 + c), ja.Design(k, 2.0), config)
 
 
+def test_refresh_interval_defaults_to_the_longest_whole_one_up_to_2_ms_and_refuses_others():
+    """The iteration matrix is refreshed every Config.outputs_per_refresh outputs: 2 (of 1 ms) where t_end holds
+    a whole number of 2 ms, else the longest interval up to 2 ms that divides it; an explicit value must be a
+    whole number of outputs and divide t_end, or it is refused with the nearest valid values."""
+    assert ja.Config().outputs_per_refresh == 2
+    assert ja.Config(t_end=1.234).outputs_per_refresh == 2 and ja.Config(t_end=0.757).outputs_per_refresh == 1
+    assert ja.Config(output_interval=5e-4).outputs_per_refresh == 4
+    assert ja.Config(output_interval=5e-4, t_end=1.0005).outputs_per_refresh == 3  # 2001 outputs: 1.5 ms
+    assert ja.Config(t_end=0.1, output_interval=1e-2).outputs_per_refresh == 1
+    assert ja.Config(refresh_interval=4e-3).outputs_per_refresh == 4
+    for changes, message in ((dict(refresh_interval=2.5e-3), "nearest valid: refresh_interval = 0.002 or 0.003"),
+                             (dict(t_end=1.001, refresh_interval=2e-3), "nearest valid: t_end = 1 or 1.002"),
+                             (dict(refresh_interval=-1e-3), "refresh_interval = -0.001 must be"),
+                             (dict(refresh_interval=float("inf")), "refresh_interval = inf must be")):
+        with pytest.raises(ja.InvalidParameterError, match=message):
+            ja.Config(**changes)
+
+
 def test_unpivoted_solve_matches_lapack():
     """The Woodbury system's elimination without pivoting, on I + W H with W symmetric positive
     semi-definite and H with a positive semi-definite symmetric part plus a 10 % skew part."""
@@ -155,13 +173,16 @@ def test_default_time_step_per_model_follows_its_convergence_study():
 
 
 def test_default_newton_stopping_rule_matches_a_converged_reference():
-    """The default rule (one iteration, on while the last correction exceeds newton_stop_tol = 1e-9 m) on the
-    default system (flexible panels, clearance joints) through both latches, against the same model solved to
-    1e-10 with three iterations at least (independent of where the default stops). Measured: latch steps equal,
-    theta within 1.1e-10 rad, F_max 1.6e-7 and lock torque 5.6e-10 relative, 1.0076 iterations per step."""
+    """The default rule (one iteration, on while the last correction exceeds newton_stop_tol = 1e-9 m, the
+    iteration matrix refreshed every 2 ms) on the default system (flexible panels, clearance joints) through
+    both latches, against the same model solved to 1e-10 with three iterations at least and a matrix refreshed
+    at every 1 ms output (independent of where the default stops and of how stale its matrix is). Measured:
+    latch steps equal, theta within 1.1e-10 rad, F_max 1.6e-7 and lock torque 5.6e-10 relative, 1.0076
+    iterations per step."""
     params = ja.Params(lock_angle=(0.05 * math.pi, 0.1 * math.pi))
     runs = {}
-    for name, changes in (("default", {}), ("reference", dict(newton_iterations=3, newton_stop_tol=1e-10))):
+    reference = dict(newton_iterations=3, newton_stop_tol=1e-10, refresh_interval=1e-3)
+    for name, changes in (("default", {}), ("reference", reference)):
         config = ja.Config(t_end=0.8, **changes)
         result = ja.simulate(params, DESIGN, config)
         runs[name] = (result, ja.compute_indices(result, params, config))

@@ -12,8 +12,9 @@ A batched LAPACK call on XLA's CPU backend fans its batch out into the intra-op 
 already runs on and waits for it; with several (forced host) devices running at once, every
 worker can be left waiting and the program deadlocks (observed: jaxlib 0.10.2, 2 cores,
 2 devices). :func:`inv` therefore runs its batch as a sequential loop under
-``vmap`` (``jax.custom_batching.sequential_vmap``); the factorization happens once per output
-interval, so the loop costs little. A linear solve is done as ``inv(a) @ b`` for the same reason.
+``vmap`` (``jax.custom_batching.sequential_vmap``); the factorization happens once per refresh
+interval (``Config.refresh_interval``), so the loop costs little. A linear solve is done as
+``inv(a) @ b`` for the same reason.
 """
 
 from __future__ import annotations
