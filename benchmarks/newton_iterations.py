@@ -1,8 +1,9 @@
 """Newton stopping rule behind ``Config.newton_iterations`` / ``newton_stop_tol``: the indices of five
 designs with the default rule (one iteration, more while the last correction exceeds 1e-9, the iteration
-matrix refreshed every 2 ms) and with the rule of before (three fixed iterations, more only above 1e-5), each
-against a converged reference (three iterations, then on to 1e-10, the matrix refreshed at every 1 ms output),
-and the reference's own time-step error (the change on halving dt). Each model at its default dt.
+matrix refreshed at the model's default interval, 2 ms with clearance joints) and with the rule of before
+(three fixed iterations, more only above 1e-5), each against a converged reference (three iterations, then
+on to 1e-10, the matrix refreshed at every 1 ms output), and the reference's own time-step error (the change
+on halving dt). Each model at its default dt.
 
     python benchmarks/newton_iterations.py --out benchmarks/results/newton_iterations.json
     python benchmarks/newton_iterations.py --only flexible-clearance --t-end 2
@@ -28,8 +29,9 @@ CASES = ["flexible-clearance", "flexible-ideal", "rigid-clearance", "rigid-ideal
 DESIGNS = [(0.2, 1.0), (0.1, 0.5), (0.5, 2.5), (0.3, 1.5), (0.4, 2.0)]  # (K [N m/rad], theta_r / pi)
 INDICES = ("latch_time", "stabilization_time", "max_contact_force", "impulse_sum", "max_lock_torque")
 #: (label, newton_iterations, newton_stop_tol, dt factor, relative change of K, refresh_interval): the
-#: references refresh the iteration matrix at every 1 ms output, the default every 2 ms; the last variant
-#: moves K by 1e-12 of itself, for the spread that round-off alone makes in a chaotic index (clearance joints).
+#: references refresh the iteration matrix at every 1 ms output, the default at the model's default interval;
+#: the last variant moves K by 1e-12 of itself, for the spread that round-off alone makes in a chaotic index
+#: (clearance joints).
 VARIANTS = [("reference", 3, 1e-10, 1.0, 0.0, 1e-3), ("default", 1, 1e-9, 1.0, 0.0, None),
             ("before (three fixed)", 3, 1e-5, 1.0, 0.0, 1e-3), ("reference at dt / 2", 3, 1e-10, 0.5, 0.0, 1e-3),
             ("reference, K (1 + 1e-12)", 3, 1e-10, 1.0, 1e-12, 1e-3)]

@@ -27,7 +27,7 @@ _MULTIPLE_RTOL = 1e-9
 #: studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 3e-5 s).
 DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
               ("flexible", "ideal"): 5.0e-5, ("rigid", "ideal"): 1.0e-4}
-#: Longest default interval between refreshes of the Newton iteration matrix [s]
+#: Longest default interval between refreshes of the Newton iteration matrix [s], per joint model
 #: (``benchmarks/refresh_interval.py`` -> ``benchmarks/results/refresh_interval.json``: 25 designs, 1.3 s, each
 #: model against a converged reference). The refresh (the bodies' tangent stiffness and damping by forward mode,
 #: the slow interface blocks, the inverse of J_s) costs ~110 us per design with clearance joints and ~210 us with
@@ -37,8 +37,11 @@ DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
 #: and 1.5e-3 (F_max, relative) of the reference with clearance joints, 2.7e-6 rad and 4.1e-4 with ideal ones:
 #: 2-3.5 times the distance of a refresh at every output (the Newton rule's own error), far inside the time-step
 #: error (F_max 9 % and 25 % on halving dt). At 4 ms one flexible ideal-joint design moves by 1.4e-4 rad and 2 %
-#: in F_max (100 times), so 4 ms is not the default; pass it for exploratory sweeps.
-DEFAULT_REFRESH_INTERVAL = 2.0e-3
+#: in F_max (100 times), so 4 ms is not the default; pass it for exploratory sweeps. Ideal joints keep the
+#: refresh at every output: at 2 ms the flexible box design (K, theta_r) = (0.4, 2.5 pi) fails at t = 1.35 s at
+#: its default dt (5e-5 s), which it runs through with a refresh every 1 ms (measured once, not stored); the
+#: clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid).
+DEFAULT_REFRESH_INTERVAL = {"clearance": 2.0e-3, "ideal": 1.0e-3}
 #: Most time steps one run may take (1e9 steps of 2e-5 s is 5.5 hours of simulated time).
 MAX_STEPS = 10**9
 
@@ -74,10 +77,11 @@ class Config:
     model's default. output_interval: sampling interval
     of the outputs [s]. refresh_interval: simulated time between refreshes of the Newton iteration
     matrix [s], a whole number of output intervals that divides t_end; ``None`` (the default) takes the
-    longest such interval not above :data:`DEFAULT_REFRESH_INTERVAL` (2 ms: 2 outputs of 1 ms where t_end
-    is a whole number of them, else 1). It changes only how fast Newton converges, not what it
-    converges to. Values that are not whole multiples (to 1e-9) are refused with the nearest valid ones,
-    so the outputs are sampled where their times say.
+    longest such interval not above :data:`DEFAULT_REFRESH_INTERVAL` of the joints (clearance joints 2 ms:
+    2 outputs of 1 ms where t_end is a whole number of them, else 1; ideal joints every output). It
+    changes only how fast Newton converges, not what it converges to. Values that are not whole
+    multiples (to 1e-9) are refused with the nearest valid ones, so the outputs are sampled where
+    their times say.
     rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping).
     newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
     most a step may take while its last correction stays above newton_stop_tol.
@@ -182,7 +186,8 @@ class Config:
         """Output intervals between two refreshes of the iteration matrix (``refresh_interval``)."""
         if self.refresh_interval is not None:  # a whole multiple that divides t_end (checked)
             return round(self.refresh_interval / self.output_interval)
-        most = max(1, math.floor(DEFAULT_REFRESH_INTERVAL / self.output_interval * (1 + _MULTIPLE_RTOL)))
+        longest = DEFAULT_REFRESH_INTERVAL[self.joints]
+        most = max(1, math.floor(longest / self.output_interval * (1 + _MULTIPLE_RTOL)))
         return max(k for k in range(1, most + 1) if self.n_outputs % k == 0)
 
     @property

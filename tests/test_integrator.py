@@ -68,10 +68,12 @@ def test_one_trace_per_configuration():
 
 
 def test_refresh_interval_defaults_to_the_longest_whole_one_up_to_2_ms_and_refuses_others():
-    """The iteration matrix is refreshed every Config.outputs_per_refresh outputs: 2 (of 1 ms) where t_end holds
-    a whole number of 2 ms, else the longest interval up to 2 ms that divides it; an explicit value must be a
+    """The iteration matrix is refreshed every Config.outputs_per_refresh outputs: with clearance joints 2 (of 1 ms)
+    where t_end holds a whole number of 2 ms, else the longest interval up to 2 ms that divides it (ideal joints:
+    every output); an explicit value must be a
     whole number of outputs and divide t_end, or it is refused with the nearest valid values."""
-    assert ja.Config().outputs_per_refresh == 2
+    assert ja.Config().outputs_per_refresh == 2 and ja.Config(system="rigid").outputs_per_refresh == 2
+    assert ja.Config(joints="ideal").outputs_per_refresh == 1  # ideal joints: every output (config.py)
     assert ja.Config(t_end=1.234).outputs_per_refresh == 2 and ja.Config(t_end=0.757).outputs_per_refresh == 1
     assert ja.Config(output_interval=5e-4).outputs_per_refresh == 4
     assert ja.Config(output_interval=5e-4, t_end=1.0005).outputs_per_refresh == 3  # 2001 outputs: 1.5 ms
@@ -177,8 +179,8 @@ def test_default_newton_stopping_rule_matches_a_converged_reference():
     iteration matrix refreshed every 2 ms) on the default system (flexible panels, clearance joints) through
     both latches, against the same model solved to 1e-10 with three iterations at least and a matrix refreshed
     at every 1 ms output (independent of where the default stops and of how stale its matrix is). Measured:
-    latch steps equal, theta within 1.1e-10 rad, F_max 1.6e-7 and lock torque 5.6e-10 relative, 1.0076
-    iterations per step."""
+    latch steps equal, theta within 1.7e-10 rad, F_max 1.6e-7 and lock torque 9.6e-10 relative, 1.0076
+    iterations per step (1.1e-10 rad and 5.6e-10 with the matrix refreshed every 1 ms)."""
     params = ja.Params(lock_angle=(0.05 * math.pi, 0.1 * math.pi))
     runs = {}
     reference = dict(newton_iterations=3, newton_stop_tol=1e-10, refresh_interval=1e-3)
