@@ -134,7 +134,8 @@ class Config:
                               ("settle_measure", ("lock", "final", "window"))):
             if getattr(self, name) not in allowed:
                 raise InvalidParameterError(f"{name} = {getattr(self, name)!r} must be one of {allowed}")
-        for name in ("t_end", "dt", "output_interval", "newton_tol", "newton_stop_tol"):
+        positive = ("t_end", "dt", "output_interval", "newton_tol", "newton_stop_tol")
+        for name in positive + (() if self.refresh_interval is None else ("refresh_interval",)):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidParameterError(f"{name} = {v!r} must be a finite number > 0")
@@ -161,11 +162,8 @@ class Config:
         _check_multiple("output_interval", self.output_interval, "dt", self.dt)
         _check_multiple("t_end", self.t_end, "output_interval", self.output_interval)
         if self.refresh_interval is not None:
-            v = self.refresh_interval
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InvalidParameterError(f"refresh_interval = {v!r} must be a finite number > 0 (or None)")
-            _check_multiple("refresh_interval", v, "output_interval", self.output_interval)
-            _check_multiple("t_end", self.t_end, "refresh_interval", v)
+            _check_multiple("refresh_interval", self.refresh_interval, "output_interval", self.output_interval)
+            _check_multiple("t_end", self.t_end, "refresh_interval", self.refresh_interval)
         if self.n_steps > MAX_STEPS:
             raise InvalidParameterError(
                 f"t_end / dt = {self.t_end!r} / {self.dt!r} is {self.n_steps:.3g} steps, more than {MAX_STEPS:.0e}"

@@ -137,6 +137,11 @@ class StudySettings:
             values["optimization"] = HierarchicalSettings.from_dict(values["optimization"])
         return cls(**values)
 
+    @property
+    def stage_chunk_size(self) -> int | None:
+        """The chunk the held-out and verification stages pad to (None: each compiles its own size)."""
+        return self.chunk_size if self.pad_to_chunk else None
+
     def fingerprint(self) -> dict[str, Any]:
         """What a stored study must agree on to be reused: everything but the chunking."""
         return {k: v for k, v in self.as_dict().items() if k not in ("chunk_size", "pad_to_chunk")}
@@ -281,11 +286,10 @@ class Study:
         if self.settings.n_fresh == 0:
             return None
         where = self.out / "fresh" / system
-        s = self.settings
+        chunk = self.settings.stage_chunk_size
         return self._stage(f"fresh_{system}", lambda: sweep(self.params, self.fresh_designs(), self.config(system),
                                                             out=where, resume=True, progress=self.progress,
-                                                            chunk_size=s.chunk_size if s.pad_to_chunk else None,
-                                                            pad=s.pad_to_chunk),
+                                                            chunk_size=chunk, pad=chunk is not None),
                            lambda: load_sweep(where))
 
     def optimization(self, system: str) -> Optimization:
@@ -299,8 +303,7 @@ class Study:
             if system == "rigid":
                 reference = optimization_summary(self.optimization("flexible"))
             s = self.settings
-            simulate = verification_simulator(result, where / "verify", self.progress,
-                                              chunk_size=s.chunk_size if s.pad_to_chunk else None)
+            simulate = verification_simulator(result, where / "verify", self.progress, chunk_size=s.stage_chunk_size)
             opt = optimize_design(result, s.optimization, simulate=simulate, progress=self.progress,
                                   log=lambda line: self.log(f"optimize {system}: {line}"))
             save_optimization(where, opt, reference)
