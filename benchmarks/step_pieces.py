@@ -2,6 +2,8 @@
 own, vmapped over a batch of designs (default 25) inside a 2000-iteration ``lax.scan``, in microseconds per design.
 
     python benchmarks/step_pieces.py --out benchmarks/results/step_pieces.json
+    python benchmarks/step_pieces.py --pieces refresh tangent --iterations 200 \
+        --out benchmarks/results/refresh_cost_clearance.json        # (and --joints ideal)
 
 Stages (``jaxarray.integrators.generalized_alpha.GeneralizedAlpha.step``): the interface coordinates and their
 transpose (``s = s(q)``, ``s_dot``, ``ds/dq^T f``); the fast mechanism Jacobians (clearance joints and hinge
@@ -9,7 +11,9 @@ torques); the bodies' internal (elastic and damping) forces; the constraint tran
 refreshed inverse's product and the Woodbury correction with its r x r solve, r = 8 for the seed). Each is fed a
 carry that changes every iteration, so XLA cannot hoist it out of the loop. The sum is what an iteration's
 arithmetic costs; the rest of a measured design-step (``step_cost.py``) is the per-step bookkeeping, the refresh
-and the loop overhead.
+and the loop overhead. Not in the default set (``--pieces``): the refresh of the iteration matrix
+(``GeneralizedAlpha.iteration_matrix``, once per ``Config.refresh_interval``) and, of it, the bodies' tangent
+stiffness and damping (``internal_jacobians``).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse
 import math
 import time
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 from machine import machine_info
@@ -29,6 +34,7 @@ from jaxarray.simulate import step_problem
 from jaxarray.system import ArraySystem
 
 PIECES = ("interface", "fast_jacobians", "internal_force", "constraints", "linear_solve")
+REFRESH_PIECES = ("refresh", "tangent")
 
 
 def _piece(name: str, system: ArraySystem, params: ja.Params, config: ja.Config):
@@ -39,6 +45,12 @@ def _piece(name: str, system: ArraySystem, params: ja.Params, config: ja.Config)
         prob = step_problem(system, params, design, system.initial_mechanism_state(params))
         q0 = system.initial_coords(params)
         matrix = integ.iteration_matrix(prob, integ.init(prob, q0, 0 * q0))
+        if name == "refresh":
+            state = eqx.tree_at(lambda st: (st.q, st.v), integ.init(prob, q0, 0 * q0), (q, v))
+            return 0 * q + sum(jnp.sum(x) for x in jax.tree_util.tree_leaves(integ.iteration_matrix(prob, state)))
+        if name == "tangent":
+            k_mat, c_mat = prob.internal_jacobians(q, v)
+            return 0 * q + jnp.sum(k_mat) + jnp.sum(c_mat)
         if name == "interface":
             s, s_dot = jax.jvp(prob.interface, (q,), (v,))
             return jax.vjp(prob.interface, q)[1](s + s_dot)[0]
@@ -63,6 +75,8 @@ def main() -> None:
     ap.add_argument("--joints", default="clearance", choices=["clearance", "ideal"])
     ap.add_argument("--batch", type=int, default=25, help="designs per vmapped batch (default 25)")
     ap.add_argument("--iterations", type=int, default=2000, help="scan length timed (default 2000)")
+    ap.add_argument("--pieces", nargs="+", choices=PIECES + REFRESH_PIECES, default=list(PIECES),
+                    help="what to time (default: the five pieces of a Newton iteration)")
     ap.add_argument("--out", default=None, help="write the table as JSON")
     args = ap.parse_args()
     machine = machine_info()
@@ -74,7 +88,7 @@ def main() -> None:
     qs = jnp.broadcast_to(q0, (args.batch,) + q0.shape)
     vs = 1e-3 * jnp.ones_like(qs)
     rows = []
-    for name in PIECES:
+    for name in args.pieces:
         fn = jax.vmap(_piece(name, system, params, config))
 
         def loop(k, q, v, fn=fn):
@@ -90,9 +104,11 @@ def main() -> None:
             best = min(best, time.perf_counter() - t0)
         us = best / args.iterations / args.batch * 1e6
         rows.append(dict(piece=name, us_per_design=us))
-        print(f"{name:16s} {us:6.2f} us per design and iteration (best of 3)", flush=True)
-    total = sum(r["us_per_design"] for r in rows)
-    print(f"{'sum':16s} {total:6.2f}")
+        print(f"{name:16s} {us:6.2f} us per design and call (best of 3)", flush=True)
+    total = None  # the refresh contains the tangent: a sum means something for the iteration's pieces only
+    if set(args.pieces) <= set(PIECES):
+        total = sum(r["us_per_design"] for r in rows)
+        print(f"{'sum':16s} {total:6.2f}")
     if args.out:
         write_json(args.out, dict(machine=machine, system=args.system, joints=args.joints, dt=config.dt,
                                   batch=args.batch, iterations=args.iterations, pieces=rows, sum_us=total))
