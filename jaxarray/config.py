@@ -17,32 +17,33 @@ __all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS"]
 #: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
 _MULTIPLE_RTOL = 1e-9
 #: Default time step per (system, joints) [s], from the time-step studies in ``benchmarks/results/timestep_*.json``
-#: (``benchmarks/timestep_convergence.py``) and a run of the whole 5 x 5 design box at that step. Clearance
-#: joints need the contact step: at 4e-5 s two of the three flexible check designs fail. Ideal joints have
-#: no contact: from 1e-4 s latch time, stabilization time and impulse sum move by at most 0.005 %, 0.003 %
-#: and 0.1 % down to 3e-5 s on both systems, and the rigid F_max by 1 %; but at 1e-4 s the flexible design
-#: (K, theta_r) = (0.4, 2 pi) fails at t = 1.39 s as hinge 1 meets its hook's corner (so does Exudyn at that
-#: step, ``benchmarks/results/exudyn_side_by_side.json``), so flexible ideal-joint runs take 5e-5 s, where
-#: every box design runs. The flexible F_max of the fastest design is a latch-engagement spike that no step
+#: (``benchmarks/timestep_convergence.py``) and a run of the whole 5 x 5 design box at that step. Clearance joints need
+#: the contact step: at 4e-5 s two of the three flexible check designs fail. Ideal joints have no contact: from 1e-4 s
+#: latch time, stabilization time and impulse sum move by at most 0.005 %, 0.003 % and 0.1 % down to 3e-5 s on both
+#: systems, and the rigid F_max by 1 %; but at 1e-4 s the flexible design (K, theta_r) = (0.4, 2 pi) fails at t = 1.39 s
+#: as hinge 1 meets its hook's corner (so does Exudyn at that step,
+#: ``benchmarks/results/exudyn_side_by_side_intel.json``; on another machine (0.4, 2.5 pi) fails too,
+#: ``exudyn_side_by_side.json``: which of them fail flips with round-off), so flexible ideal-joint runs take 5e-5 s,
+#: where every box design runs. The flexible F_max of the fastest design is a latch-engagement spike that no step
 #: studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 3e-5 s).
 DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
               ("flexible", "ideal"): 5.0e-5, ("rigid", "ideal"): 1.0e-4}
 #: Longest default interval between refreshes of the Newton iteration matrix [s], per joint model
-#: (``benchmarks/refresh_interval.py`` -> ``benchmarks/results/refresh_interval.json``: 25 designs, 1.3 s, each
-#: model against a converged reference). The refresh (the bodies' tangent stiffness and damping by forward mode,
-#: the slow interface blocks, the inverse of J_s) costs ~73 us per design with clearance joints and ~155 us with
-#: ideal ones (flexible, batch 25, 2 cores; ``benchmarks/results/refresh_cost_*.json``), a large share of a step
-#: when it ran at every 1 ms output (every 20 steps with flexible ideal joints). The contact, hinge and latch
-#: terms are exact at every Newton iteration (Woodbury) whatever the interval, so only the panels' stiffness and
-#: damping go stale. At 2 ms the runs stay within 1.6e-6 rad (theta)
-#: and 1.5e-3 (F_max, relative) of the reference with clearance joints, 2.7e-6 rad and 4.1e-4 with ideal ones:
-#: 2-3.5 times the distance of a refresh at every output (the Newton rule's own error), far inside the time-step
-#: error (F_max 9 % and 25 % on halving dt). At 4 ms one flexible ideal-joint design moves by 1.4e-4 rad and 2 %
-#: in F_max (100 times), so 4 ms is not the default; pass it for exploratory sweeps. Ideal joints keep the
-#: refresh at every output: at 2 ms the flexible box design (K, theta_r) = (0.4, 2.5 pi) fails at t = 1.35 s at
-#: its default dt (5e-5 s), which it runs through with a refresh every 1 ms (measured once, not stored); the
-#: clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid; ``benchmarks/results/
-#: sweep_5x5_*_refresh_2ms/``).
+#: (``benchmarks/refresh_interval.py`` -> ``benchmarks/results/refresh_interval.json``: 25 designs, 1.3 s, each model
+#: against a converged reference). The refresh (the bodies' tangent stiffness and damping by forward mode, the slow
+#: interface blocks, the inverse of J_s) cost ~73 us per design with clearance joints and ~155 us with ideal ones when
+#: J_s was inverted whole (flexible, batch 25, 2 cores; ``benchmarks/results/refresh_cost_*.json``; with ideal joints it
+#: is now inverted through the Schur complement of the constraints, ~20 % less in a busy minute), a large share of a
+#: step when it ran at every 1 ms output (every 20 steps with flexible ideal joints). The contact, hinge and latch terms
+#: are exact at every Newton iteration (Woodbury) whatever the interval, so only the panels' stiffness and damping go
+#: stale. At 2 ms the runs stay within 1.6e-6 rad (theta) and 1.5e-3 (F_max, relative) of the reference with clearance
+#: joints, 2.7e-6 rad and 4.1e-4 with ideal ones: 2-3.5 times the distance of a refresh at every output (the Newton
+#: rule's own error), far inside the time-step error (F_max 9 % and 25 % on halving dt). At 4 ms one flexible
+#: ideal-joint design moves by 1.4e-4 rad and 2 % in F_max (100 times), so 4 ms is not the default; pass it for
+#: exploratory sweeps. Ideal joints keep the refresh at every output: at 2 ms the flexible box design (K, theta_r) =
+#: (0.4, 2.5 pi) fails at t = 1.35 s at its default dt (5e-5 s), which it runs through with a refresh every 1 ms
+#: (measured once, not stored); the clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid;
+#: ``benchmarks/results/sweep_5x5_*_refresh_2ms/``).
 DEFAULT_REFRESH_INTERVAL = {"clearance": 2.0e-3, "ideal": 1.0e-3}
 #: Most time steps one run may take (1e9 steps of 2e-5 s is 5.5 hours of simulated time).
 MAX_STEPS = 10**9

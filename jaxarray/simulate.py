@@ -148,6 +148,7 @@ def step_problem(system: ArraySystem, params: Params, design: Design, mech: Mech
         internal_jacobians=lambda q, v: system.internal_jacobians(q, v, params),
         mass_product=lambda a: system.mass_product(a, params),
         blocks=system.kkt_blocks,
+        coordinate_blocks=system.body_blocks,
     )
 
 

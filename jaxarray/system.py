@@ -121,6 +121,13 @@ class ArraySystem(eqx.Module):
         return ((NCFHub.n_coords, NCFHub.n_constraints, 1), (panel.n_coords, panel.n_constraints, self.n_hinges))
 
     @property
+    def body_blocks(self) -> tuple[tuple[int, int], ...]:
+        """Independent blocks of the bodies' part of the refreshed iteration matrix (integrator
+        ``CoordinateBlocks``): mass, internal forces and the hub controller act on one body each, so the hub and
+        the identical panels are blocks whatever the joints; ideal joints' constraints couple them."""
+        return ((NCFHub.n_coords, 1), (self.panels[0].n_coords, self.n_hinges))
+
+    @property
     def n_clearance(self) -> int:
         return self.n_hinges if self.clearance else 0
 

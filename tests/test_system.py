@@ -175,22 +175,26 @@ def test_stiff_flexible_panels_follow_rigid_panels_through_the_first_impacts():
     assert theta_err < 5e-4, theta_err
 
 
-@pytest.mark.parametrize("system", ["flexible", "rigid"])
-def test_clearance_iteration_matrix_is_block_diagonal(system):
-    """ArraySystem.kkt_blocks (hub and panels independent in the refreshed iteration matrix with clearance joints):
-    the block-by-block inverse applied to random vectors equals the dense inverse's product, at a deformed, moving
-    state, so no term couples two blocks. Measured: 2.1e-15 (flexible) and 1.3e-16 (rigid) relative, round-off; a
-    coupling would show at its own size."""
+@pytest.mark.parametrize(("system", "joints"), [("flexible", "clearance"), ("rigid", "clearance"),
+                                             ("flexible", "ideal"), ("rigid", "ideal")])
+def test_iteration_matrix_blocks_equal_the_dense_inverse(system, joints):
+    """The refreshed iteration matrix by blocks equals the dense inverse's product on random vectors, at a deformed,
+    moving state: with clearance joints block by block (ArraySystem.kkt_blocks: hub and panels independent), with
+    ideal ones by the Schur complement of the constraints on the bodies' blocks (ArraySystem.body_blocks). So no
+    term couples two blocks. Measured: 2.1e-15 / 1.3e-16 (flexible / rigid, clearance) and 3.3e-15 / 2.6e-16
+    (ideal) relative, round-off; a coupling would show at its own size."""
     import dataclasses
 
     from jaxarray.integrators import GeneralizedAlpha
     from jaxarray.simulate import step_problem
     from jaxarray.system import ArraySystem
 
-    config = ja.Config(system=system, joints="clearance")
+    config = ja.Config(system=system, joints=joints)
     arr, params = ArraySystem(config), ja.Params()
     problem = step_problem(arr, params, ja.Design(0.3, 1.5 * math.pi), arr.initial_mechanism_state(params))
-    assert problem.blocks == arr.kkt_blocks is not None
+    assert problem.blocks == arr.kkt_blocks
+    assert (problem.blocks is None) == (joints == "ideal")
+    dense_problem = dataclasses.replace(problem, blocks=None, coordinate_blocks=None)
     integ = GeneralizedAlpha(h=config.dt)
     rng = np.random.default_rng(1)
     q0 = arr.initial_coords(params)
@@ -201,7 +205,7 @@ def test_clearance_iteration_matrix_is_block_diagonal(system):
     def products(q, v, b):
         state = integ.init(problem, q, v)
         blocked = integ.iteration_matrix(problem, state)
-        dense = integ.iteration_matrix(dataclasses.replace(problem, blocks=None), state)
+        dense = integ.iteration_matrix(dense_problem, state)
         return jax.vmap(blocked.apply_inverse)(b), jax.vmap(dense.apply_inverse)(b)
 
     xb, xd = products(q, v, b)

@@ -12,7 +12,8 @@ Newton (modified): the iteration matrix is
 (h^2 beta (1 - alpha_f)) and gamma' = gamma / (h beta), the constraint rows scaled by beta'.
 It is split into a slowly varying part J_s (mass, the bodies' internal stiffness and damping,
 constraint gradients, and the hub controller's stiffness and damping), inverted once per refresh
-(block by block where the caller names independent blocks), and the fast part ``G_f^T H G_f`` of
+(block by block where the caller names independent blocks; where only the bodies are independent and the
+constraints couple them, by the Schur complement of the constraints), and the fast part ``G_f^T H G_f`` of
 the clearance joints (contact and friction, r = 3 per joint: eccentricity and slip coordinate) and
 the hinge torques (springs, latch stops and hooks, cable loop; 1 per hinge), re-evaluated at every
 iteration (contact onsets and latch or cable switches inside a step need it) and applied by the
@@ -76,6 +77,30 @@ def _apply_blocks(inverse: tuple[Array, ...], blocks: Blocks, b: Float[Array, " 
     return jnp.concatenate(coords + cons)
 
 
+CoordinateBlocks = tuple[tuple[int, int], ...]
+"""Independent blocks of the bodies' part S of J_s (mass, internal and slow interface terms), ``(coordinates,
+count)`` per group of ``count`` identical sizes, taking the coordinates in order; the constraints may couple them."""
+
+
+def _schur_inverse(s: Float[Array, "n n"], gq: Float[Array, "m n"],
+                   coordinate_blocks: CoordinateBlocks) -> Float[Array, "nm nm"]:
+    """``[[S, G^T], [G, 0]]^{-1}`` for block-diagonal S: with ``R = S^{-1} G^T``, ``L = G S^{-1}`` and
+    ``X = (G S^{-1} G^T)^{-1}`` it is ``[[S^{-1} - R X L, R X], [X L, -X]]`` (e.g. Golub & Van Loan, sec. 4.4.1 on
+    saddle-point systems). S^{-1} costs one small inverse per body and the m x m Schur complement is eliminated
+    without pivoting (its symmetric part is positive definite, as S's is), so the refresh avoids the
+    (n + m)^3 factorization of the whole matrix."""
+    inverses, c = [], 0
+    for nb, count in coordinate_blocks:
+        for _ in range(count):
+            inverses.append(inv(s[c:c + nb, c:c + nb]))
+            c += nb
+    s_inv = jax.scipy.linalg.block_diag(*inverses)
+    r, l_ = s_inv @ gq.T, gq @ s_inv
+    x = solve_unpivoted(gq @ r, jnp.eye(gq.shape[0]))
+    rx = r @ x
+    return jnp.block([[s_inv - rx @ l_, rx], [x @ l_, -x]])
+
+
 class IterationMatrix(eqx.Module):
     """The refreshed part of the iteration matrix: J_s^{-1} block by block (one stacked array per group of
     :data:`Blocks`), and for the fast interface coordinates G_f = ds_f/dq, Y = J_s^{-1} U, W = U^T Y with
@@ -112,7 +137,9 @@ class StepProblem(eqx.Module):
     constraints(q) -> Phi; internal_jacobians(q, v) -> (K, C) of the internal force; mass_product(a) -> M a
     (default ``mass @ a``; a caller that knows M's block structure passes a cheaper product); blocks: the
     independent blocks of J_s (:data:`Blocks`; default one dense block), which the caller guarantees: no mass,
-    internal, slow-interface or constraint term couples two blocks;
+    internal, slow-interface or constraint term couples two blocks; coordinate_blocks: where ``blocks`` is None,
+    independent blocks of the bodies' part only (:data:`CoordinateBlocks`; the constraints may couple them), inverted
+    by :func:`_schur_inverse` (default: the dense inverse);
     interface_jacobians(s, s_dot) -> (f, df/ds, df/ds_dot); fast_jacobians(s, s_dot) -> the same
     with the Jacobians of the first ``fast`` coordinates only; mass: M.
     """
@@ -128,6 +155,7 @@ class StepProblem(eqx.Module):
     internal_jacobians: Callable
     mass_product: Callable | None = None
     blocks: Blocks | None = eqx.field(static=True, default=None)
+    coordinate_blocks: CoordinateBlocks | None = eqx.field(static=True, default=None)
 
     def mass_times(self, a):
         """M a."""
@@ -201,11 +229,13 @@ class GeneralizedAlpha(eqx.Module):
         s = s + g[nf:].T @ h_slow @ g[nf:]
         gq = jax.jacrev(problem.constraints)(state.q)
         m = gq.shape[0]
-        js = jnp.block([[s, gq.T], [gq, jnp.zeros((m, m))]])
         blocks = problem.blocks or ((state.q.shape[0], m, 1),)
-        # One LAPACK inverse per block (a batched LU on several host devices can deadlock XLA's CPU runtime).
-        inverse = tuple(jnp.stack([inv(js if len(rows) == js.shape[0] else js[np.ix_(rows, rows)]) for rows in idx])
-                        for idx in _block_indices(blocks, state.q.shape[0]))
+        if problem.blocks is None and problem.coordinate_blocks is not None:
+            inverse = (_schur_inverse(s, gq, problem.coordinate_blocks)[None],)
+        else:  # one LAPACK inverse per block (a batched LU on several host devices can deadlock XLA's CPU runtime)
+            js = jnp.block([[s, gq.T], [gq, jnp.zeros((m, m))]])
+            inverse = tuple(jnp.stack([inv(js if len(rows) == js.shape[0] else js[np.ix_(rows, rows)])
+                                       for rows in idx]) for idx in _block_indices(blocks, state.q.shape[0]))
         g_fast = g[:nf]
         u = jnp.concatenate([g_fast.T, jnp.zeros((m, nf))])
         y = jax.vmap(lambda col: _apply_blocks(inverse, blocks, col), in_axes=1, out_axes=1)(u)
