@@ -7,6 +7,10 @@ model at relative steps 1e-6 and 1e-4; then peak memory and wall time of a rever
 (checkpointed outer scan) against one forward simulation and forward mode.
 
     python benchmarks/gradient_vs_fd.py [--quick] [--out benchmarks/results/gradient_vs_fd.json]
+    python benchmarks/gradient_vs_fd.py --defaults-only --out benchmarks/results/gradient_vs_fd_defaults.json
+
+``--defaults-only``: the package default widths only (no ladder), both designs on every (system, joints) pair, no
+resource runs: the trust map at the current numerics in a fraction of the full run's hour.
 """
 
 from __future__ import annotations
@@ -166,18 +170,22 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="benchmarks/results/gradient_vs_fd.json")
     ap.add_argument("--quick", action="store_true", help="short horizons (smoke test)")
+    ap.add_argument("--defaults-only", action="store_true",
+                    help="only the package default widths, both designs everywhere, no resource runs")
     args = ap.parse_args()
     t_end = 0.3 if args.quick else 4.5
     designs = [(0.2, math.pi), (0.4, 2 * math.pi)]
-    factors = [1.0, 0.1, 0.01, 0.0]  # 0: the package defaults
+    factors = [0.0] if args.defaults_only else [1.0, 0.1, 0.01, 0.0]  # 0: the package defaults
     machine = machine_info()
     t_start = time.perf_counter()
     cache: dict = {}
-    cases = [case("rigid", d, None, t_end, cache) for d in designs]
+    cases = [case(system, d, None, t_end, cache) for system in ("rigid", "flexible") for d in designs]  # ideal
     cases += [case("rigid", d, f, t_end, cache) for f in factors for d in designs]
-    cases += [case("flexible", designs[0], f, t_end, cache) for f in (1.0, 0.0)]
-    res = [resources("rigid", t_end, ladder(1.0))]
-    if not args.quick:
+    flexible_designs = designs if args.defaults_only else designs[:1]
+    cases += [case("flexible", d, f, t_end, cache) for f in (factors if args.defaults_only else (1.0, 0.0))
+              for d in flexible_designs]
+    res = [] if args.defaults_only else [resources("rigid", t_end, ladder(1.0))]
+    if not (args.quick or args.defaults_only):
         res.append(resources("flexible", 1.0, ladder(1.0)))
     out = {"about": __doc__.strip().splitlines()[0], "fd_steps_relative": list(FD_STEPS), "wrt": list(WRT),
            "machine": machine | {"load_average_at_end": list(os.getloadavg())},

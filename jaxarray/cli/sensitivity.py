@@ -20,8 +20,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "p-norm soft maxima of contact force and lock torque, smooth impulse window; "
                     "jaxarray.indices.smooth_indices) through one simulation, by forward- or reverse-mode "
                     "autodiff (the scan checkpointed). Where the gradients can be trusted: docs/sensitivity.md "
-                    "(ideal joints everywhere; with clearance joints only latch time, F_max and lock torque of "
-                    "the flexible system; chaotic impacts make the others meaningless at realistic widths).",
+                    "(the latch time everywhere but with rigid panels and clearance joints; with ideal joints "
+                    "F_max and lock torque to ~1e-3, T_s and impulse sum to ~6e-3; with clearance joints the "
+                    "impacts after latching make the other indices' gradients meaningless at realistic widths).",
         epilog="Exit codes: 0 ok, 2 invalid input. Example: jaxarray sensitivity --system rigid --joints ideal "
                "--t-end 4.5 --wrt stiffness,residual_preload,friction,latch_stiffness --json",
     )

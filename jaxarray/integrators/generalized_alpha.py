@@ -85,10 +85,11 @@ count)`` per group of ``count`` identical sizes, taking the coordinates in order
 def _schur_inverse(s: Float[Array, "n n"], gq: Float[Array, "m n"],
                    coordinate_blocks: CoordinateBlocks) -> Float[Array, "nm nm"]:
     """``[[S, G^T], [G, 0]]^{-1}`` for block-diagonal S: with ``R = S^{-1} G^T``, ``L = G S^{-1}`` and
-    ``X = (G S^{-1} G^T)^{-1}`` it is ``[[S^{-1} - R X L, R X], [X L, -X]]`` (e.g. Golub & Van Loan, sec. 4.4.1 on
-    saddle-point systems). S^{-1} costs one small inverse per body and the m x m Schur complement is eliminated
-    without pivoting (its symmetric part is positive definite, as S's is), so the refresh avoids the
-    (n + m)^3 factorization of the whole matrix."""
+    ``X = (G S^{-1} G^T)^{-1}`` it is ``[[S^{-1} - R X L, R X], [X L, -X]]`` (the block factorization of a
+    saddle-point matrix; Benzi, Golub & Liesen 2005, Acta Numerica, sec. 3). S^{-1} costs one small inverse per
+    body and the m x m Schur complement is eliminated without pivoting (its symmetric part is positive definite
+    where S's is: the mass dominates the stiffness and damping terms, scaled by 1 / beta' ~ h^2), so the refresh
+    avoids the (n + m)^3 factorization of the whole matrix."""
     inverses, c = [], 0
     for nb, count in coordinate_blocks:
         for _ in range(count):
