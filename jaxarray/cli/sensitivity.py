@@ -21,8 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "jaxarray.indices.smooth_indices) through one simulation, by forward- or reverse-mode "
                     "autodiff (the scan checkpointed). Where the gradients can be trusted: docs/sensitivity.md "
                     "(the latch time everywhere but with rigid panels and clearance joints; with ideal joints "
-                    "F_max and lock torque to ~1e-3, T_s and impulse sum to ~6e-3; with clearance joints the "
-                    "impacts after latching make the other indices' gradients meaningless at realistic widths).",
+                    "the other indices are exact local derivatives, rough beyond design changes of ~1e-6; with "
+                    "clearance joints the impacts after latching make them meaningless at realistic widths).",
         epilog="Exit codes: 0 ok, 2 invalid input. Example: jaxarray sensitivity --system rigid --joints ideal "
                "--t-end 4.5 --wrt stiffness,residual_preload,friction,latch_stiffness --json",
     )
