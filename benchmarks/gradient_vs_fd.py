@@ -32,6 +32,7 @@ from machine import machine_info
 
 import jaxarray as ja
 from jaxarray.indices import smooth_indices
+from jaxarray.results import write_json
 from jaxarray.sensitivity import INDEX_NAMES, index_smoothing, jacobian_function, sensitivity
 from jaxarray.simulate import simulate_unchecked
 
@@ -193,7 +194,7 @@ def main() -> None:
            "maxrss_MiB_this_process": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     path = Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=1, allow_nan=True))
+    write_json(path, out)  # NaN (an index undefined on a run) as null
     print("wrote", path, f"{out['total_wall_s']:.0f} s")
 
 
