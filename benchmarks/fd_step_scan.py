@@ -1,12 +1,12 @@
 """AD against central differences over a scan of the difference step: where the differences converge to the
 derivative and where the indices are rough.
 
-``gradient_vs_fd.py`` compares AD with differences at h = 1e-6 and 1e-4 only; after latching some indices are
-piecewise smooth at design scales of ~1e-6, so a gap there may be the differences'. This script takes the
-forward-mode derivative d(index)/dK of each smooth index and central differences at relative steps
-1e-9 ... 1e-5, for a few (system, joints, design) cases over 4.5 s (latching and the impulse window), with three
-fixed Newton iterations per step so that the simulated map is smooth in K (the adaptive stop adds noise at the
-stop tolerance's size, which small steps would amplify).
+``gradient_vs_fd.py`` (whose batched difference function this script reuses) compares AD with differences at
+h = 1e-6 and 1e-4 only; after latching some indices are piecewise smooth at design scales of ~1e-6, so a gap there
+may be the differences'. This script takes the forward-mode derivative d(index)/dK of each smooth index and central
+differences at relative steps 1e-9 ... 1e-5, for a few (system, joints, design) cases over 4.5 s (latching and the
+impulse window), with three fixed Newton iterations per step so that the simulated map is smooth in K (the
+adaptive stop adds noise at the stop tolerance's size, which small steps would amplify).
 
     python benchmarks/fd_step_scan.py --out benchmarks/results/fd_step_scan.json
 """
@@ -17,16 +17,14 @@ import argparse
 import math
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
+from gradient_vs_fd import fd_function
 from machine import machine_info
 
 import jaxarray as ja
-from jaxarray.indices import smooth_indices
 from jaxarray.results import write_json
 from jaxarray.sensitivity import INDEX_NAMES, sensitivity
-from jaxarray.simulate import simulate_unchecked
 
 STEPS = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5)
 CASES = (("rigid", "ideal", 0.2, 1.0), ("flexible", "ideal", 0.2, 1.0), ("flexible", "clearance", 0.4, 2.0))
@@ -39,15 +37,8 @@ def scan(system: str, joints: str, k: float, th_pi: float, t_end: float) -> dict
     t0 = time.perf_counter()
     ad = np.asarray(sensitivity(params, ja.Design(k, th), cfg, wrt=("stiffness",), mode="forward").jacobian)[:, 0]
 
-    @jax.jit
-    def f(ks):
-        def one(kk):
-            r = simulate_unchecked(params, ja.Design(kk, th), cfg, softmax_temperature=1e-3)
-            idx = smooth_indices(r, params)
-            return jnp.stack([getattr(idx, n) for n in INDEX_NAMES]), r.latch_time
-        return jax.vmap(one)(ks)
-
-    ys, latch = (np.asarray(a) for a in f(jnp.array([k * (1 + s * h) for h in STEPS for s in (1, -1)])))
+    xs = jnp.array([(k * (1 + s * h), th) for h in STEPS for s in (1, -1)])
+    ys, latch, _ = (np.asarray(a) for a in fd_function(cfg)(params, xs))
     rows = []
     for i, h in enumerate(STEPS):
         fd = (ys[2 * i] - ys[2 * i + 1]) / (2 * h * k)

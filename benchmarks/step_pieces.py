@@ -44,13 +44,14 @@ def _piece(name: str, system: ArraySystem, params: ja.Params, config: ja.Config)
         design = ja.Design(k, math.pi)
         prob = step_problem(system, params, design, system.initial_mechanism_state(params))
         q0 = system.initial_coords(params)
-        matrix = integ.iteration_matrix(prob, integ.init(prob, q0, 0 * q0))
+        rest = integ.init(prob, q0, 0 * q0)
         if name == "refresh":
-            state = eqx.tree_at(lambda st: (st.q, st.v), integ.init(prob, q0, 0 * q0), (q, v))
+            state = eqx.tree_at(lambda st: (st.q, st.v), rest, (q, v))
             return 0 * q + sum(jnp.sum(x) for x in jax.tree_util.tree_leaves(integ.iteration_matrix(prob, state)))
         if name == "tangent":
             k_mat, c_mat = prob.internal_jacobians(q, v)
             return 0 * q + jnp.sum(k_mat) + jnp.sum(c_mat)
+        matrix = integ.iteration_matrix(prob, rest)  # at rest, for the linear-solve piece
         if name == "interface":
             s, s_dot = jax.jvp(prob.interface, (q,), (v,))
             return jax.vjp(prob.interface, q)[1](s + s_dot)[0]
