@@ -33,7 +33,7 @@ DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
 #: against a converged reference). The refresh (the bodies' tangent stiffness and damping by forward mode, the slow
 #: interface blocks, the inverse of J_s) cost ~73 us per design with clearance joints and ~155 us with ideal ones when
 #: J_s was inverted whole (flexible, batch 25, 2 cores; ``benchmarks/results/refresh_cost_*.json``; with ideal joints it
-#: is now inverted through the Schur complement of the constraints, ~20 % less in a busy minute), a large share of a
+#: is now inverted through the Schur complement of the constraints, 17 % less in a busy minute), a large share of a
 #: step when it ran at every 1 ms output (every 20 steps with flexible ideal joints). The contact, hinge and latch terms
 #: are exact at every Newton iteration (Woodbury) whatever the interval, so only the panels' stiffness and damping go
 #: stale. At 2 ms the runs stay within 1.6e-6 rad (theta) and 1.5e-3 (F_max, relative) of the reference with clearance
