@@ -9,6 +9,11 @@ impulse window), with three fixed Newton iterations per step so that the simulat
 adaptive stop adds noise at the stop tolerance's size, which small steps would amplify).
 
     python benchmarks/fd_step_scan.py --out benchmarks/results/fd_step_scan.json
+    python benchmarks/fd_step_scan.py --case rigid-ideal --ladder latch_width 1e-5 1e-4 1e-3 \
+        --out benchmarks/results/fd_step_scan_latch_width.json
+
+``--ladder NAME V1 V2 ...``: the scan once per value of the scalar model parameter NAME (the rest at the
+defaults), to find which smoothing width sets the design scale at which an index turns rough.
 """
 
 from __future__ import annotations
@@ -30,8 +35,8 @@ STEPS = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5)
 CASES = (("rigid", "ideal", 0.2, 1.0), ("flexible", "ideal", 0.2, 1.0), ("flexible", "clearance", 0.4, 2.0))
 
 
-def scan(system: str, joints: str, k: float, th_pi: float, t_end: float) -> dict:
-    params = ja.Params()
+def scan(system: str, joints: str, k: float, th_pi: float, t_end: float, params: ja.Params | None = None) -> dict:
+    params = ja.Params() if params is None else params
     th = th_pi * math.pi
     cfg = ja.Config(system=system, joints=joints, t_end=t_end, newton_iterations=3, newton_max_iterations=3)
     t0 = time.perf_counter()
@@ -56,12 +61,26 @@ def scan(system: str, joints: str, k: float, th_pi: float, t_end: float) -> dict
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--t-end", type=float, default=4.5, help="simulated horizon [s] (default 4.5)")
+    ap.add_argument("--case", nargs="+", choices=[f"{c[0]}-{c[1]}" for c in CASES], default=None,
+                    help="only these (system-joints) cases (default: all)")
+    ap.add_argument("--ladder", nargs="+", metavar=("NAME", "VALUE"), default=None,
+                    help="scan once per value of the scalar parameter NAME")
     ap.add_argument("--out", default=None, help="write the table as JSON")
     args = ap.parse_args()
+    cases = [c for c in CASES if args.case is None or f"{c[0]}-{c[1]}" in args.case]
+    if args.ladder is not None and len(args.ladder) < 2:
+        ap.error("--ladder needs a parameter name and at least one value")
+    name, values = (args.ladder[0], [float(v) for v in args.ladder[1:]]) if args.ladder else (None, [None])
     machine = machine_info()
-    cases = [scan(*c, args.t_end) for c in CASES]
+    rows = []
+    for value in values:
+        params = ja.Params() if name is None else ja.Params().replace(**{name: value})
+        if name is not None:
+            print(f"{name} = {value:g}", flush=True)
+        rows += [dict(scan(*c, args.t_end, params), **({name: value} if name else {})) for c in cases]
     if args.out:
-        write_json(args.out, dict(machine=machine, steps_relative=list(STEPS), newton_iterations=3, cases=cases))
+        write_json(args.out, dict(machine=machine, steps_relative=list(STEPS), newton_iterations=3,
+                                  ladder=name, cases=rows))
 
 
 if __name__ == "__main__":

@@ -24,3 +24,23 @@ def machine_info(**extra: Any) -> dict[str, Any]:
                 python=platform.python_version(), jax=jax.__version__, jaxlib=jaxlib.__version__,
                 backend=jax.default_backend(), devices=[str(d) for d in jax.devices()],
                 xla_flags=os.environ.get("XLA_FLAGS", "")) | extra
+
+
+def cpu_jiffies() -> tuple[int, int] | None:
+    """(stolen, total) CPU jiffies since boot from /proc/stat's ``cpu`` line (Linux; None elsewhere). On a
+    virtual machine the stolen share of an interval (:func:`stolen_share`) says how much of it the host gave
+    to other guests: timings from intervals with much stolen time are not comparable."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = [int(x) for x in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def stolen_share(start: tuple[int, int] | None) -> float | None:
+    """The share of CPU time stolen by the host since ``start`` (a :func:`cpu_jiffies` reading)."""
+    end = cpu_jiffies()
+    if start is None or end is None or end[1] <= start[1]:
+        return None
+    return (end[0] - start[0]) / (end[1] - start[1])

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-from machine import machine_info
+from machine import cpu_jiffies, machine_info, stolen_share
 
 import jaxarray as ja
 from jaxarray.integrators import GeneralizedAlpha
@@ -114,10 +114,13 @@ def main() -> None:
     machine = machine_info()
     rows = []
     for case in args.only:
+        start = cpu_jiffies()
         r = bench(case, args.t_end, args.batch, args.full_t_end)
+        r["stolen_share"] = stolen_share(start)
         rows.append(r)
         print(f"{case:20s} dt={r['dt']:.0e} compile {r['compile_s']:5.1f} s | one design {r['step_us']:7.1f} us/step"
-              f" | >= {r['step_flops_lower_bound'] / 1e3:.0f} kflop/step", flush=True)
+              f" | >= {r['step_flops_lower_bound'] / 1e3:.0f} kflop/step | stolen {r['stolen_share'] or 0:.0%}",
+              flush=True)
         for b in r["batches"]:
             print(f"    batch {b['batch']:4d}: {b['per_design_step_us']:6.1f} us/design-step ({b['speedup']:.1f}x),"
                   f" compile {b['compile_s']:5.1f} s, {r['full_t_end']:g} s run {b['run_full_s']:7.1f} s,"
