@@ -4,8 +4,11 @@ Each entry is the quantity a test in ``tests/`` asserts against its reference, a
 - the integrator's observed orders (rigid, ideal joints, 0.2 s, dt 4e-3 ... 5e-4, against diffrax Dopri8);
 - the stiff-panel limit, E x 10, x 100, x 1000 against rigid panels (ideal joints, 0.5 s);
 - the default system (flexible panels, clearance joints): E x 1000 against rigid panels through the
-  first impacts, and its energy with rho_inf = 1 and no dissipation (friction off: drift at two time
-  steps; friction on: energy never rises beyond that drift).
+  first impacts, and its energy and angular momentum with rho_inf = 1, the attitude controller off and no
+  dissipation (friction off: drift at three time steps; friction on: energy never rises beyond that drift; the
+  angular momentum over the bodies' own, ``kinematics.body_angular_momenta_series``), one run at a time;
+- chains of 1 and 3 rigid panels with ideal joints, the attitude controller off: latch times and the angular
+  momentum's drift (Newton to 1e-12 m, and at the default 1e-9 m).
 
     python benchmarks/verification_numbers.py --out benchmarks/results/verification.json
 """
@@ -21,10 +24,13 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from machine import machine_info
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import jaxarray as ja  # noqa: E402
+from jaxarray import kinematics  # noqa: E402
+from jaxarray.params import FIELD_NDIM  # noqa: E402
 from jaxarray.results import write_json  # noqa: E402
 from jaxarray.simulate import simulate_unchecked  # noqa: E402
 
@@ -87,7 +93,30 @@ def default_system_energy() -> dict:
             e = np.asarray(r.energy)
             out[f"{label}_dt{dt:g}"] = {"failed": bool(r.failed), "drift": float(np.max(np.abs(e - e[0])) / e[0]),
                                         "max_rise": float(np.max(np.maximum.accumulate(e[::-1])[::-1] - e) / e[0]),
-                                        "loss": float((e[0] - e[-1]) / e[0])}
+                                        "loss": float((e[0] - e[-1]) / e[0]),
+                                        "angular_momentum_drift": _momentum_drift(config, r, params)}
+    return out
+
+
+def _momentum_drift(config: ja.Config, r, params: ja.Params) -> float:
+    """max |total angular momentum| over max_t sum_b |body b's own| (the scale of tests/test_system.py)."""
+    per_body = np.asarray(kinematics.body_angular_momenta_series(config, r.t, r.q, params))
+    return float(np.max(np.abs(np.asarray(r.angular_momentum))) / np.max(np.sum(np.abs(per_body), axis=1)))
+
+
+def chains() -> dict:
+    """Chains of 1 and 3 rigid panels, ideal joints, the attitude controller off (tests/test_system.py's case)."""
+    out = {}
+    for n, t_end in ((1, 0.8), (3, 1.4)):
+        params = ja.Params(attitude_kp=0.0, attitude_kd=0.0)
+        per_hinge = {f: np.resize(np.asarray(getattr(params, f)), n) for f, nd in FIELD_NDIM.items() if nd == 1}
+        per_hinge["lock_angle"] = tuple(0.05 * math.pi * (i + 1) for i in range(n))
+        params = params.replace(**per_hinge)
+        for tol in (1e-12, 1e-9):
+            config = ja.Config(system="rigid", joints="ideal", n_panels=n, t_end=t_end, newton_stop_tol=tol)
+            r = ja.simulate(params, DESIGN, config)
+            out[f"panels{n}_tol{tol:g}"] = {"failed": bool(r.failed), "latch_time": np.asarray(r.latch_time).tolist(),
+                                           "angular_momentum_drift": _momentum_drift(config, r, params)}
     return out
 
 
@@ -98,14 +127,14 @@ def main() -> None:
     args = ap.parse_args()
     parts = {"integrator_orders": integrator_orders, "stiff_panels": stiff_panels,
              "default_system_against_rigid": default_system_against_rigid,
-             "default_system_energy": default_system_energy}
+             "default_system_energy": default_system_energy, "chains": chains}
     path = Path(args.out)
     results = json.loads(path.read_text()) if path.exists() else {}
     for name, fn in parts.items():
         if args.only and name not in args.only:
             continue
         start = time.perf_counter()
-        results[name] = fn() | {"wall_s": time.perf_counter() - start}
+        results[name] = fn() | {"wall_s": time.perf_counter() - start, "machine": machine_info()}
         print(name, json.dumps(results[name]), flush=True)
         write_json(path, results)
 

@@ -9,7 +9,12 @@
 - maximum lock torque: peak |latch torque| over the run [N m].
 
 A value that does not exist is NaN and its reason is a bit of ``status``: a failed (diverged)
-run gives NaN everywhere.
+run gives NaN everywhere. One bit is a warning only (the indices stay): ``ENERGY_ROSE``, the total mechanical
+energy rose above its initial value by more than :data:`ENERGY_RISE_TOLERANCE` of it at some sample. The model
+only stores or dissipates energy (springs, cable loop, latches, contact and the controller's K_p term are
+potentials; every damping, friction and the LN hysteresis dissipate), so such a rise is numerical: an impact
+under-resolved by the time step (e.g. rigid panels, clearance joints, no dissipation, dt 1e-4 s: 5.6 E0 at
+rho_inf = 0.8, measured), which no Newton test sees. Rerun it with a smaller ``dt``.
 
 :func:`smooth_indices` gives the same five indices as differentiable functions of the trajectory
 (for :mod:`jaxarray.sensitivity`): interpolated crossing and exit times, p-norm soft maxima and a
@@ -30,7 +35,8 @@ from .params import Params
 from .simulate import Result
 
 __all__ = ["Indices", "compute_indices", "settle_angles", "settle_excursion", "smooth_indices", "soft_max",
-           "FAILED", "NOT_LATCHED", "NOT_SETTLED", "WINDOW_TRUNCATED", "describe_status", "INDEX_NAMES",
+           "FAILED", "NOT_LATCHED", "NOT_SETTLED", "WINDOW_TRUNCATED", "ENERGY_ROSE", "ENERGY_RISE_TOLERANCE",
+           "describe_status", "INDEX_NAMES",
            "INDEX_UNITS", "INDEX_LABELS", "INDEX_SYMBOLS", "INDEX_TEX", "UNIT_TEXT", "index_label", "STATUS_MESSAGES"]
 
 #: The evaluation indices stored per design, in table order, with their SI units, labels and symbols.
@@ -61,12 +67,18 @@ FAILED = 1
 NOT_LATCHED = 2
 NOT_SETTLED = 4
 WINDOW_TRUNCATED = 8
+ENERGY_ROSE = 16
+#: Share of the initial energy by which the sampled total energy may exceed it before ENERGY_ROSE is set (a
+#: dissipative run never exceeds it; lossless runs with rho_inf = 1 drift by <= 4e-4 at the contact step).
+ENERGY_RISE_TOLERANCE = 1e-2
 
 STATUS_MESSAGES = {
     FAILED: "the run diverged",
     NOT_LATCHED: "not every latch engaged",
     NOT_SETTLED: "the panels did not settle before the end of the run",
     WINDOW_TRUNCATED: "the impulse window extends past the end of the run",
+    ENERGY_ROSE: f"the total energy rose by more than {ENERGY_RISE_TOLERANCE:.0%} of its initial value (numerical: "
+                 "try a smaller dt)",
 }
 
 
@@ -185,9 +197,11 @@ def compute_indices(result: Result, params: Params, config: Config | None = None
     impulse = jnp.where(latched & ~truncated, jnp.sum(c[1] - c[0]), nan)
     lock_max = jnp.max(result.lock_torque_peak)
 
+    rose = jnp.max(result.energy - result.energy[0]) > ENERGY_RISE_TOLERANCE * jnp.abs(result.energy[0])
     status = (jnp.where(failed, FAILED, 0) | jnp.where(latched, 0, NOT_LATCHED)
               | jnp.where(settled | ~latched, 0, NOT_SETTLED)
-              | jnp.where(truncated & latched, WINDOW_TRUNCATED, 0))
+              | jnp.where(truncated & latched, WINDOW_TRUNCATED, 0)
+              | jnp.where(rose & ~failed, ENERGY_ROSE, 0))
     bad = failed
     return Indices(
         latch_time=jnp.where(bad | ~latched, nan, latch),

@@ -33,7 +33,7 @@ from .params import Params
 from .system import ArraySystem
 
 __all__ = ["as_system", "hub_outline", "panel_centrelines", "body_outlines", "journal_eccentricity",
-           "body_outlines_series", "journal_eccentricity_series", "centreline_length"]
+           "body_outlines_series", "journal_eccentricity_series", "body_angular_momenta_series", "centreline_length"]
 
 
 def as_system(system_or_config: ArraySystem | Config) -> ArraySystem:
@@ -126,6 +126,18 @@ def journal_eccentricity_series(system: ArraySystem | Config, q: Float[Array, "n
                                 params: Params) -> Float[Array, "n j 2"]:
     """:func:`journal_eccentricity` of every sample of ``q`` (n, c) [m], shape (n, n_panels, 2)."""
     return _vmapped(journal_eccentricity, as_system(system), jnp.asarray(q), params)
+
+
+def body_angular_momenta_series(system: ArraySystem | Config, t: Float[Array, " n"], q: Float[Array, "n c"],
+                                params: Params) -> Float[Array, "n b"]:
+    """Each body's angular momentum about the origin at every sample [kg m^2/s] (hub first;
+    :meth:`jaxarray.ArraySystem.body_angular_momenta`), the velocities by central differences of the samples
+    (one-sided at the ends; second-order accurate in the output interval between impacts). The run's total is
+    sampled exactly in :attr:`jaxarray.Result.angular_momentum`; this per-body split is the size of the momenta the
+    bodies exchange, the scale a conservation check judges the total against."""
+    arr = as_system(system)
+    v = jnp.asarray(np.gradient(np.asarray(q), np.asarray(t), axis=0))
+    return jax.vmap(lambda qk, vk: arr.body_angular_momenta(qk, vk, params))(jnp.asarray(q), v)
 
 
 def centreline_length(points: Float[Array, "... m 2"]) -> Float[Array, "..."]:

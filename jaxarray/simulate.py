@@ -42,7 +42,8 @@ class Result(eqx.Module):
     joints); contact_force_peak: its maximum over the preceding output interval [N];
     impulse: cumulative integral of contact_force from t = 0 (n, j) [N s];
     lock_torque (n, h) [N m] and lock_torque_peak (max |.| over the interval); ccl_torque:
-    cable-loop torque (n, h - 1) [N m]; energy: total mechanical energy [J].
+    cable-loop torque (n, h - 1) [N m]; energy: total mechanical energy [J]; angular_momentum: total angular
+    momentum about the origin [kg m^2/s] (:meth:`jaxarray.ArraySystem.angular_momentum`).
     latch_time: time each latch engaged [s] (NaN if never); failed: the run diverged;
     failure_time [s] (NaN if not failed); newton_correction: largest final Newton correction [m];
     newton_iterations: mean Newton iterations per step.
@@ -69,6 +70,7 @@ class Result(eqx.Module):
     lock_torque_peak: Float[Array, "n h"]
     ccl_torque: Float[Array, "n l"]
     energy: Float[Array, " n"]
+    angular_momentum: Float[Array, " n"]
     latch_time: Float[Array, " h"]
     failed: Bool[Array, ""]
     failure_time: Float[Array, ""]
@@ -237,6 +239,7 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
             phi=system.hub_angle(a.q), contact_force=carry.force, contact_force_peak=carry.peak_force,
             impulse=carry.impulse, lock_torque=carry.lock, lock_torque_peak=carry.peak_lock,
             ccl_torque=carry.ccl, energy=system.energy(a.q, a.v, carry.mech, params, design),
+            angular_momentum=system.angular_momentum(a.q, a.v, params),
             contact_force_softmax=jnp.exp(temp * carry.force_lse),
             lock_torque_softmax=jnp.exp(temp * carry.lock_lse),
             q=a.q,
@@ -267,7 +270,9 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
     first = sample(carry0)
     body = jax.checkpoint(one_refresh) if checkpoint else one_refresh
     final, samples = jax.lax.scan(body, carry0, jnp.arange(config.n_outputs // every))
-    samples = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), samples)
+    # (refreshes, outputs per refresh, ...) -> (outputs, ...); sizes spelt out, as a series can be empty (one panel
+    # has no cable loop: ccl_torque is (outputs, 0)) and reshape cannot infer -1 from an empty array
+    samples = jax.tree_util.tree_map(lambda x: x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:]), samples)
     series = {key: jnp.concatenate([first[key][None], samples[key]]) for key in first}
     return Result(
         t=jnp.arange(config.n_outputs + 1) * (nsub * h),

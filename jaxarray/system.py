@@ -402,5 +402,24 @@ class ArraySystem(eqx.Module):
                 potential = potential + contact_potential(journal - bearing, params)
         return kinetic + strain + potential
 
+    def body_angular_momenta(self, q, v, params: Params) -> Float[Array, " b"]:
+        """Each body's angular momentum about the origin [kg m^2/s] (hub first, then the panels),
+        ``L_b = (d q_b / d alpha)^T M_b v_b`` (Noether): a rotation alpha of the whole array turns every coordinate
+        pair (the NCF points, the ANCF nodes' positions and slopes) as a 2-vector, so ``d q / d alpha`` is each pair
+        turned by 90 degrees. For an NCF body whose point i is its centre of mass this is ``m r_i x v_i + I omega``."""
+        pairs = q.reshape(-1, 2)
+        turned = jnp.stack([-pairs[:, 1], pairs[:, 0]], axis=-1).reshape(-1)
+        terms = turned * self.mass_product(v, params)  # M is block diagonal: body b's terms are its own slice
+        bounds = (0, *self.offsets)
+        return jnp.stack([jnp.sum(terms[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+
+    def angular_momentum(self, q, v, params: Params) -> Float[Array, ""]:
+        """Total angular momentum about the origin [kg m^2/s] (the sum of :meth:`body_angular_momenta`). Every force
+        between the bodies (joints, springs, cable loop, latches) is internal, so with the attitude controller off
+        (``attitude_kp = attitude_kd = 0``) L is conserved; with clearance joints up to the friction's moment
+        ``(|e| - c) F_T`` about the two pin centres together, zero without friction."""
+        pairs = q.reshape(-1, 2)
+        turned = jnp.stack([-pairs[:, 1], pairs[:, 0]], axis=-1).reshape(-1)
+        return turned @ self.mass_product(v, params)
 
 __all__ = ["ArraySystem", "MechanismOutput", "MechanismState"]

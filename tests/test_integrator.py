@@ -59,6 +59,31 @@ def test_newton_failure_is_flagged_not_numbers():
     assert all(np.isnan(float(getattr(ind, k))) for k in ("max_contact_force", "impulse_sum"))
 
 
+def test_an_energy_gain_is_flagged_and_the_numbers_kept():
+    """An impact under-resolved by the step can pump energy in without any Newton trouble: rigid panels, clearance
+    joints, no dissipation, dt 1e-4 s (five times the contact step), rho_inf 0.8: the energy rises to 11 E0 within
+    0.2 s (measured; 5.6 E0 in a probe under XLA's default CPU code generator: the impacts amplify round-off). The
+    run is not failed, so only the energy shows it: bit ENERGY_ROSE is set and the indices are kept. The same
+    program with the default (dissipative) parameters rises 1.1e-5 of E0 at most (2.5e-4 in that probe) and is not
+    flagged."""
+    from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE
+
+    lossless = dict(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0, attitude_kp=0.0,
+                    attitude_kd=0.0, friction=0.0)
+    config = ja.Config(system="rigid", t_end=0.2, dt=1e-4, output_interval=1e-3)
+    params = jax.tree_util.tree_map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]),
+                                    ja.Params().replace(**lossless), ja.Params())
+    r = jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(params)
+    ind = jax.vmap(lambda x, p: ja.compute_indices(x, p, config))(r, params)
+    e = np.asarray(r.energy)
+    rise = (e.max(axis=1) - e[:, 0]) / e[:, 0]
+    assert not np.any(np.asarray(r.failed))
+    assert rise[0] > 100 * ENERGY_RISE_TOLERANCE and rise[1] < 1e-3, rise
+    assert [bool(s & ENERGY_ROSE) for s in np.asarray(ind.status)] == [True, False]
+    assert np.isfinite(float(ind.max_contact_force[0]))  # a warning: the numbers stay
+    assert "smaller dt" in " ".join(ja.describe_status(int(ind.status[0])))
+
+
 def test_one_trace_per_configuration():
     """Different parameter and design values reuse the compiled program."""
     config = ja.Config(system="rigid", t_end=0.002, dt=1e-4, output_interval=1e-3)
