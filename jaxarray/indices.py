@@ -13,8 +13,9 @@ run gives NaN everywhere. One bit is a warning only (the indices stay): ``ENERGY
 energy rose above its initial value by more than :data:`ENERGY_RISE_TOLERANCE` of it at some sample. The model
 only stores or dissipates energy (springs, cable loop, latches, contact and the controller's K_p term are
 potentials; every damping, friction and the LN hysteresis dissipate), so such a rise is numerical: an impact
-under-resolved by the time step (e.g. rigid panels, clearance joints, no dissipation, dt 1e-4 s: 5.6 E0 at
-rho_inf = 0.8, measured), which no Newton test sees. Rerun it with a smaller ``dt``.
+under-resolved by the time step (e.g. rigid panels, clearance joints, no dissipation, dt 1e-4 s: 11 E0 in 0.2 s,
+``tests/test_integrator.py``), which no Newton test sees; rerun with a smaller ``dt``. The one modelled source is
+a latch engaging with a very wide corner (see the tolerance).
 
 :func:`smooth_indices` gives the same five indices as differentiable functions of the trajectory
 (for :mod:`jaxarray.sensitivity`): interpolated crossing and exit times, p-norm soft maxima and a
@@ -68,17 +69,20 @@ NOT_LATCHED = 2
 NOT_SETTLED = 4
 WINDOW_TRUNCATED = 8
 ENERGY_ROSE = 16
-#: Share of the initial energy by which the sampled total energy may exceed it before ENERGY_ROSE is set (a
-#: dissipative run never exceeds it; lossless runs with rho_inf = 1 drift by <= 4e-4 at the contact step).
-ENERGY_RISE_TOLERANCE = 1e-2
+#: Share of the initial energy by which the sampled total energy may exceed it before ENERGY_ROSE is set. A
+#: dissipative run at the default widths never exceeds its start; lossless runs with rho_inf = 1 drift by <= 4e-4 at
+#: the contact step. A latch engaging switches its stop's potential on at once, 1/2 K_L (w ln 2)^2 for a corner width
+#: w = latch_width: nothing at the default 1e-5 rad, 1.0 % of E0 per latch in the sensitivity tests' widest
+#: smoothing (1e-2 rad, measured), which the tolerance leaves alone.
+ENERGY_RISE_TOLERANCE = 0.1
 
 STATUS_MESSAGES = {
     FAILED: "the run diverged",
     NOT_LATCHED: "not every latch engaged",
     NOT_SETTLED: "the panels did not settle before the end of the run",
     WINDOW_TRUNCATED: "the impulse window extends past the end of the run",
-    ENERGY_ROSE: f"the total energy rose by more than {ENERGY_RISE_TOLERANCE:.0%} of its initial value (numerical: "
-                 "try a smaller dt)",
+    ENERGY_ROSE: f"the total energy rose by more than {ENERGY_RISE_TOLERANCE:.0%} of its initial value (numerical, "
+                 "an under-resolved impact: try a smaller dt; or a latch_width so wide that engaging adds energy)",
 }
 
 

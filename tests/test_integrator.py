@@ -78,7 +78,7 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     e = np.asarray(r.energy)
     rise = (e.max(axis=1) - e[:, 0]) / e[:, 0]
     assert not np.any(np.asarray(r.failed))
-    assert rise[0] > 100 * ENERGY_RISE_TOLERANCE and rise[1] < 1e-3, rise
+    assert rise[0] > 10 * ENERGY_RISE_TOLERANCE and rise[1] < 1e-3, rise
     assert [bool(s & ENERGY_ROSE) for s in np.asarray(ind.status)] == [True, False]
     assert np.isfinite(float(ind.max_contact_force[0]))  # a warning: the numbers stay
     assert "smaller dt" in " ".join(ja.describe_status(int(ind.status[0])))
