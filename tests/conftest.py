@@ -20,11 +20,11 @@ _cache = pathlib.Path(os.environ.get("JAXARRAY_TEST_CACHE", pathlib.Path(__file_
 jax.config.update("jax_compilation_cache_dir", str(_cache))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
-#: Test files longest first (cold-cache wall seconds in benchmarks/results/suite_compile.json: 152, 119, 98,
-#: 71, 70, 55, 52, 50, 35, 32, 29, 21; the rest < 11 each), so that pytest-xdist (``--dist loadfile
+#: Test files longest first (cold-cache wall seconds in benchmarks/results/suite_compile.json, AMD machine: 181, 143,
+#: 122, 121, 103, 70, 65, 47, 45, 37, 35, 28; the rest < 14 each), so that pytest-xdist (``--dist loadfile
 #: --no-loadscope-reorder``) hands them out in that order and the short files even out the two workers' ends.
-LONG_FILES = ("test_sensitivity.py", "test_reproduce.py", "test_sweep.py", "test_system.py", "test_integrator.py",
-              "test_latch_system.py", "test_distributed.py", "test_nsga2.py", "test_robust.py", "test_hierarchical.py",
+LONG_FILES = ("test_sensitivity.py", "test_sweep.py", "test_reproduce.py", "test_system.py", "test_integrator.py",
+              "test_nsga2.py", "test_distributed.py", "test_robust.py", "test_latch_system.py", "test_hierarchical.py",
               "test_notebooks.py", "test_reliability.py")
 
 
