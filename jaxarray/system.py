@@ -418,8 +418,7 @@ class ArraySystem(eqx.Module):
         between the bodies (joints, springs, cable loop, latches) is internal, so with the attitude controller off
         (``attitude_kp = attitude_kd = 0``) L is conserved; with clearance joints up to the friction's moment
         ``(|e| - c) F_T`` about the two pin centres together, zero without friction."""
-        pairs = q.reshape(-1, 2)
-        turned = jnp.stack([-pairs[:, 1], pairs[:, 0]], axis=-1).reshape(-1)
-        return turned @ self.mass_product(v, params)
+        return jnp.sum(self.body_angular_momenta(q, v, params))
+
 
 __all__ = ["ArraySystem", "MechanismOutput", "MechanismState"]
