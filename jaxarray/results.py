@@ -8,7 +8,8 @@ Arrays (leading axis: output samples n; h hinges, j joints, l cable loops), SI u
 ``t`` [s]; ``theta`` (n, h) and ``theta1``, ``theta2``, ... (one per hinge) [rad]; ``psi`` (n, h)
 chord angles [rad]; ``phi`` hub angle [rad]; ``contact_force`` and ``contact_force_peak`` (n, j)
 [N]; ``impulse`` (n, j) [N s]; ``lock_torque`` and ``lock_torque_peak`` (n, h) [N m];
-``ccl_torque`` (n, l) [N m]; ``energy`` [J]; ``latch_time`` (h,) [s] (NaN: never engaged);
+``ccl_torque`` (n, l) [N m]; ``energy`` [J]; ``angular_momentum`` about the origin [kg m^2/s];
+``latch_time`` (h,) [s] (NaN: never engaged);
 ``failed`` (bool); ``failure_time`` [s] (NaN: did not fail); ``newton_correction`` [m].
 
 ``meta`` is a JSON string: ``version`` (``jaxarray.__version__``), ``params`` (every
@@ -56,7 +57,7 @@ PER_DESIGN_NAMES = ("status", "failure_time", "hinge_latch_time", "newton_iterat
 SERIES_NAMES = ("t", "theta", "psi", "contact_force_peak", "impulse", "lock_torque", "ccl_torque", "energy")
 
 _SERIES = ("t", "psi", "phi", "contact_force", "contact_force_peak", "impulse", "lock_torque",
-           "lock_torque_peak", "ccl_torque", "energy", "latch_time", "failed", "failure_time",
+           "lock_torque_peak", "ccl_torque", "energy", "angular_momentum", "latch_time", "failed", "failure_time",
            "newton_correction", "q")
 
 
