@@ -176,7 +176,7 @@ def _check_processes(args: argparse.Namespace) -> bool:
 
 
 def _print_summary(result, args: argparse.Namespace, vary, wall: float) -> None:
-    from ..indices import INDEX_NAMES, INDEX_UNITS
+    from ..indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE, INDEX_NAMES, INDEX_UNITS
 
     n = len(result)
     failed = int(result.failed.sum())
@@ -192,4 +192,9 @@ def _print_summary(result, args: argparse.Namespace, vary, wall: float) -> None:
         f"design {i} (K = {result.designs['stiffness'][i]:g}, θ_r = "
         f"{result.designs['residual_preload'][i] / math.pi:.3g}π) at t = {result.failure_time[i]:.4g} s"
         for i in np.flatnonzero(result.failed)[:10]) if failed else ""))
+    rose = np.flatnonzero((result.status & ENERGY_ROSE) != 0)
+    if rose.size:
+        print(f"  warning: the energy rose by more than {ENERGY_RISE_TOLERANCE:.0%} in {rose.size} design(s) "
+              f"(status bit {ENERGY_ROSE}; numerical: rerun them with a smaller --dt): "
+              + ", ".join(str(i) for i in rose[:10]) + (" ..." if rose.size > 10 else ""))
     print(f"saved {args.out}/results.npz and {args.out}/indices.csv")
