@@ -1,6 +1,7 @@
 """Positions and eccentricities from ``Result.q`` (jaxarray.kinematics) and the motion figures
 (jaxarray.plots.kinematics), against the folded geometry of MODEL.md §2, rigid-body invariants,
-a circular arc, and positions recomputed by hand from the NCF coordinates."""
+a circular arc, and positions recomputed by hand from the NCF coordinates; the bodies' angular momenta of a
+rigid spin against their inertias by hand."""
 
 import math
 from types import SimpleNamespace
@@ -179,3 +180,22 @@ def test_flexible_panels_animate(tmp_path):
     gif = animate_deployment(run, PARAMS, config, tmp_path / "flex.gif", frames=4, dpi=30)
     with Image.open(gif) as im:
         assert im.n_frames == 4
+
+
+@pytest.mark.parametrize("system", ["rigid", "flexible"])
+def test_body_angular_momenta_of_a_rigid_spin_are_the_inertias_about_the_origin(system):
+    """The folded array spun rigidly about the origin at omega (every coordinate pair's velocity omega R90 x):
+    each body's angular momentum is omega times its inertia about the origin, by hand: the hub's I (centred at the
+    origin), each panel a slender rod, m (|r_mid|^2 + L^2 / 12) with its midpoint at (s/2, s/2 - L/2)."""
+    arr = ja.ArraySystem(ja.Config(system=system))
+    q = np.asarray(arr.initial_coords(PARAMS))
+    omega = 0.7
+    pairs = q.reshape(-1, 2)
+    v = omega * np.stack([-pairs[:, 1], pairs[:, 0]], axis=-1).reshape(-1)
+    got = np.asarray(arr.body_angular_momenta(q, v, PARAMS))
+    h, length = float(PARAMS.hub_side) / 2, float(PARAMS.panel_length)
+    m = float(PARAMS.panel_density * PARAMS.panel_width * PARAMS.panel_thickness) * length
+    rod = m * (h**2 + (h - length / 2) ** 2 + length**2 / 12)
+    # measured 4.4e-16 (both systems): round-off; the ANCF consistent mass integrates a straight rod exactly
+    np.testing.assert_allclose(got, omega * np.array([float(PARAMS.hub_inertia), rod, rod]), rtol=2e-15)
+    assert float(arr.angular_momentum(q, v, PARAMS)) == pytest.approx(float(np.sum(got)), rel=1e-15)
