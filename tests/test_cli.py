@@ -287,3 +287,26 @@ def test_bad_params_file_exits_2_naming_it(capsys, tmp_path, text, word):
     assert code == 2 and word in err and "bad.toml" in err
     code, _, err = _run(capsys, RUN + ["--params", "nosuchpreset"])
     assert code == 2 and "nosuchpreset" in err
+
+
+def test_sweep_summary_warns_of_designs_whose_energy_rose(capsys):
+    """The sweep summary names the designs with status bit 16 (ENERGY_ROSE) in a warning line, and prints none
+    when no design has it (a synthetic 1 x 3 sweep: only the summary's text is checked)."""
+    from types import SimpleNamespace
+
+    from jaxarray.cli.sweep import _print_summary
+    from jaxarray.indices import ENERGY_ROSE, INDEX_NAMES
+
+    def summary(status):
+        n = len(status)
+        result = jaxarray.SweepResult(
+            designs={"stiffness": np.full(n, 0.3), "residual_preload": np.full(n, math.pi)}, varied={},
+            indices={k: np.ones(n) for k in INDEX_NAMES}, status=np.asarray(status), failure_time=np.full(n, np.nan),
+            hinge_latch_time=np.ones((n, 2)), newton_iterations=np.ones(n), newton_correction=np.zeros(n),
+            params=jaxarray.Params(), config=jaxarray.Config())
+        _print_summary(result, SimpleNamespace(grid=(1, n), out="somewhere"), None, 1.0)
+        return capsys.readouterr().out
+
+    assert "warning" not in summary([0, 0, 0])
+    line = next(x for x in summary([0, ENERGY_ROSE, ENERGY_ROSE | 4]).splitlines() if "warning" in x)
+    assert "in 2 design(s)" in line and line.endswith(": 1, 2") and "smaller --dt" in line
