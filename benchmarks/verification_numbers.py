@@ -28,16 +28,13 @@ from machine import machine_info
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from helpers import LOSSLESS, chain_params, momentum_scale  # noqa: E402
+
 import jaxarray as ja  # noqa: E402
-from jaxarray import kinematics  # noqa: E402
-from jaxarray.params import FIELD_NDIM  # noqa: E402
 from jaxarray.results import write_json  # noqa: E402
 from jaxarray.simulate import simulate_unchecked  # noqa: E402
 
 DESIGN = ja.Design(0.3, 1.5 * math.pi)
-#: No dissipation of any kind: for energy conservation checks.
-LOSSLESS = dict(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0, friction=0.0,
-                attitude_kp=0.0, attitude_kd=0.0)
 #: The default system through its first impacts (journals start centred; the springs drive them into the
 #: bearings within milliseconds) and well before latching.
 FIRST_IMPACTS = 0.1
@@ -99,19 +96,15 @@ def default_system_energy() -> dict:
 
 
 def _momentum_drift(config: ja.Config, r, params: ja.Params) -> float:
-    """max |total angular momentum| over max_t sum_b |body b's own| (the scale of tests/test_system.py)."""
-    per_body = np.asarray(kinematics.body_angular_momenta_series(config, r.t, r.q, params))
-    return float(np.max(np.abs(np.asarray(r.angular_momentum))) / np.max(np.sum(np.abs(per_body), axis=1)))
+    """max |total angular momentum| over the bodies' own (helpers.momentum_scale, as tests/test_system.py)."""
+    return float(np.max(np.abs(np.asarray(r.angular_momentum))) / momentum_scale(config, r.t, r.q, params))
 
 
 def chains() -> dict:
     """Chains of 1 and 3 rigid panels, ideal joints, the attitude controller off (tests/test_system.py's case)."""
     out = {}
     for n, t_end in ((1, 0.8), (3, 1.4)):
-        params = ja.Params(attitude_kp=0.0, attitude_kd=0.0)
-        per_hinge = {f: np.resize(np.asarray(getattr(params, f)), n) for f, nd in FIELD_NDIM.items() if nd == 1}
-        per_hinge["lock_angle"] = tuple(0.05 * math.pi * (i + 1) for i in range(n))
-        params = params.replace(**per_hinge)
+        params = chain_params(n)
         for tol in (1e-12, 1e-9):
             config = ja.Config(system="rigid", joints="ideal", n_panels=n, t_end=t_end, newton_stop_tol=tol)
             r = ja.simulate(params, DESIGN, config)

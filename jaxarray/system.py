@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from .bodies import AbstractPanel, ANCFPanel, NCFHub, NCFPanel
+from .bodies.ncf import R90
 from .config import Config
 from .joints import (
     clearance_force_jacobian,
@@ -407,8 +408,7 @@ class ArraySystem(eqx.Module):
         ``L_b = (d q_b / d alpha)^T M_b v_b`` (Noether): a rotation alpha of the whole array turns every coordinate
         pair (the NCF points, the ANCF nodes' positions and slopes) as a 2-vector, so ``d q / d alpha`` is each pair
         turned by 90 degrees. For an NCF body whose point i is its centre of mass this is ``m r_i x v_i + I omega``."""
-        pairs = q.reshape(-1, 2)
-        turned = jnp.stack([-pairs[:, 1], pairs[:, 0]], axis=-1).reshape(-1)
+        turned = (q.reshape(-1, 2) @ R90.T).reshape(-1)
         terms = turned * self.mass_product(v, params)  # M is block diagonal: body b's terms are its own slice
         bounds = (0, *self.offsets)
         return jnp.stack([jnp.sum(terms[a:b]) for a, b in zip(bounds[:-1], bounds[1:], strict=True)])

@@ -14,7 +14,13 @@ import math
 import numpy as np
 
 __all__ = ["ishigami", "ishigami_variances", "ISHIGAMI_FIRST_ORDER", "ISHIGAMI_TOTAL", "ROUNDOFF_PERTURBATIONS",
-           "roundoff_spread", "separate_runs", "assert_within_roundoff", "dopri8_hinge_angles"]
+           "roundoff_spread", "separate_runs", "assert_within_roundoff", "dopri8_hinge_angles", "LOSSLESS",
+           "chain_params", "momentum_scale"]
+
+#: No dissipation of any kind and the attitude controller off (every force internal): for energy and angular
+#: momentum conservation checks.
+LOSSLESS = dict(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0, friction=0.0,
+                attitude_kp=0.0, attitude_kd=0.0)
 
 
 def ishigami(x: np.ndarray, a: float = 7.0, b: float = 0.1) -> np.ndarray:
@@ -119,3 +125,25 @@ def assert_within_roundoff(actual, desired, spread, name: str = "", factor: floa
     err = np.abs(actual - desired)[ok]
     bound = factor * np.nan_to_num(spread[ok]) + rtol * np.abs(desired[ok]) + 1e-12
     assert np.all(err <= bound), (name, err.tolist(), bound.tolist())
+
+
+def chain_params(n_panels: int):
+    """Default parameters for a chain of ``n_panels`` with the attitude controller off: every per-hinge field
+    repeated to one entry per hinge, lock angles 0.05 pi, 0.1 pi, ..."""
+    from jaxarray import Params
+    from jaxarray.params import FIELD_NDIM
+
+    params = Params(attitude_kp=0.0, attitude_kd=0.0)
+    per_hinge = {f: np.resize(np.asarray(getattr(params, f)), n_panels) for f, nd in FIELD_NDIM.items() if nd == 1}
+    per_hinge["lock_angle"] = tuple(0.05 * math.pi * (i + 1) for i in range(n_panels))
+    return params.replace(**per_hinge)
+
+
+def momentum_scale(config, t, q, params) -> float:
+    """Largest sum over the bodies of |each body's own angular momentum about the origin| [kg m^2/s] along one run's
+    samples ``t`` (n,), ``q`` (n, c) (:func:`jaxarray.kinematics.body_angular_momenta_series`): the size of the
+    momenta the internal forces exchange, against which a non-zero total is judged."""
+    from jaxarray import kinematics
+
+    per_body = np.asarray(kinematics.body_angular_momenta_series(config, t, q, params))
+    return float(np.max(np.sum(np.abs(per_body), axis=1)))

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import dopri8_hinge_angles
+from helpers import LOSSLESS, dopri8_hinge_angles
 
 import jaxarray as ja
 from jaxarray.simulate import simulate_unchecked
@@ -68,11 +68,9 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     flagged."""
     from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE
 
-    lossless = dict(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0, attitude_kp=0.0,
-                    attitude_kd=0.0, friction=0.0)
     config = ja.Config(system="rigid", t_end=0.2, dt=1e-4, output_interval=1e-3)
     params = jax.tree_util.tree_map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]),
-                                    ja.Params().replace(**lossless), ja.Params())
+                                    ja.Params().replace(**LOSSLESS), ja.Params())
     r = jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(params)
     ind = jax.vmap(lambda x, p: ja.compute_indices(x, p, config))(r, params)
     e = np.asarray(r.energy)

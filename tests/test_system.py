@@ -8,21 +8,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import LOSSLESS, chain_params, momentum_scale
 
 import jaxarray as ja
-from jaxarray import kinematics
 from jaxarray.params_file import load_params
 from jaxarray.simulate import simulate_unchecked
 
 DESIGN = ja.Design(0.3, 1.5 * math.pi)
 SHORT = ja.Config(system="rigid", joints="ideal", t_end=0.5, dt=2e-5)
-
-
-def body_momentum_scale(config: ja.Config, result, params: ja.Params) -> float:
-    """Largest sum over the bodies of |each body's own angular momentum about the origin| [kg m^2/s]: the size of
-    the momenta the internal forces exchange, against which a non-zero total is judged."""
-    per_body = kinematics.body_angular_momenta_series(config, result.t, result.q, params)
-    return float(jnp.max(jnp.sum(jnp.abs(per_body), axis=1)))
 
 
 @pytest.fixture(scope="module")
@@ -125,22 +118,21 @@ def test_latches_engage_at_lock_angles_and_hold_the_static_deflection(deployment
 #: Through the first impacts (the springs drive the centred journals into their bearings within milliseconds),
 #: well before latching.
 FIRST_IMPACTS = ja.Config(system="flexible", t_end=0.1, rho_inf=1.0, output_interval=1e-4)
-LOSSLESS = dict(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0, attitude_kp=0.0,
-                attitude_kd=0.0)
 
 
 @pytest.fixture(scope="module")
 def default_energy():
-    """Energy and angular momentum (over body_momentum_scale) of the default system with rho_inf = 1, the attitude
+    """Energy and angular momentum (over helpers.momentum_scale) of the default system with rho_inf = 1, the attitude
     controller off and no dissipation but friction (0 and 0.1), at dt = 1e-5 and 5e-6
     (``benchmarks/verification_numbers.py`` computes the same quantities, one run at a time)."""
     out = {}
     for dt in (1e-5, 5e-6):
         config = FIRST_IMPACTS.replace(dt=dt)
-        run = jax.vmap(lambda mu, c=config: simulate_unchecked(ja.Params().replace(**LOSSLESS, friction=mu), DESIGN, c))
+        run = jax.vmap(lambda mu, c=config: simulate_unchecked(ja.Params().replace(**(LOSSLESS | {"friction": mu})),
+                                                               DESIGN, c))
         r = run(jnp.array([0.0, 0.1]))
         assert not np.any(np.asarray(r.failed))
-        scale = body_momentum_scale(config, jax.tree_util.tree_map(lambda x: x[0], r), ja.Params())
+        scale = momentum_scale(config, r.t[0], r.q[0], ja.Params())
         out[dt] = np.asarray(r.energy)  # (2, n): friction off, on
         out[("L", dt)] = np.asarray(r.angular_momentum) / scale
     return out
@@ -174,7 +166,7 @@ def test_default_system_friction_only_dissipates(default_energy):
 
 def test_default_system_conserves_angular_momentum_without_friction(default_energy):
     """The attitude controller off, every force is internal: the total angular momentum about the origin stays
-    zero (ArraySystem.angular_momentum, judged against the bodies' own momenta, body_momentum_scale). Friction off
+    zero (ArraySystem.angular_momentum, judged against the bodies' own momenta, helpers.momentum_scale). Friction off
     it is the time-discretization error (measured 5.2e-9 and 2.9e-9 of the scale at dt 1e-5 and 5e-6; up to
     1.6e-8 under XLA's default CPU code generator: the impacts' timing moves it). Friction on, the friction force,
     applied at the journal's centre and at the bearing's, has the moment (|e| - c) F_T about the two together,
@@ -193,17 +185,12 @@ def test_chains_of_one_and_three_panels_latch_and_conserve_angular_momentum(n_pa
     zero to the time-step error (rigid panels, ideal joints, dt 1e-4 s, Newton to 1e-12 m: measured 2.3e-8 and
     1.8e-8 of the bodies' momenta for 1 and 3 panels; in a probe it fell 3.6x on halving dt, and at the default
     Newton stop, 1e-9 m, the 3-panel chain's was 26x larger: the stop's own error)."""
-    from jaxarray.params import FIELD_NDIM
-
-    params = ja.Params(attitude_kp=0.0, attitude_kd=0.0)
-    per_hinge = {f: np.resize(np.asarray(getattr(params, f)), n_panels) for f, nd in FIELD_NDIM.items() if nd == 1}
-    per_hinge["lock_angle"] = tuple(0.05 * math.pi * (i + 1) for i in range(n_panels))
-    params = params.replace(**per_hinge)
+    params = chain_params(n_panels)
     config = ja.Config(system="rigid", joints="ideal", n_panels=n_panels, t_end=t_end, newton_stop_tol=1e-12)
     r = ja.simulate(params, DESIGN, config)
     assert not bool(r.failed) and r.theta.shape[1] == n_panels
     assert np.all(np.isfinite(np.asarray(r.latch_time))) and np.max(np.asarray(r.latch_time)) < t_end - 0.1
-    drift = np.max(np.abs(np.asarray(r.angular_momentum))) / body_momentum_scale(config, r, params)
+    drift = np.max(np.abs(np.asarray(r.angular_momentum))) / momentum_scale(config, r.t, r.q, params)
     assert drift < 8e-8, drift
 
 
