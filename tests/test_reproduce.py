@@ -71,9 +71,13 @@ def test_report_states_every_finding_as_findings_json(study):
 
 
 def test_findings_agree_with_the_stored_sweeps(study):
-    """Findings 5 and 6 recomputed with numpy from the sweeps' own files."""
+    """Findings 5 and 6 recomputed with numpy from the sweeps' own files; and no design of these dissipative runs
+    at the default steps has its energy rise (status bit 16: the model only dissipates)."""
+    from jaxarray.indices import ENERGY_ROSE
+
     f = load_sweep(study / "sweeps" / "flexible")
     r = load_sweep(study / "sweeps" / "rigid")
+    assert not np.any((f.status & ENERGY_ROSE) | (r.status & ENERGY_ROSE))
     np.testing.assert_allclose(f.designs["stiffness"], r.designs["stiffness"])
     findings = {x["finding"]: x for x in json.loads((study / "findings.json").read_text())}
     earlier = np.mean(f.indices["latch_time"] < r.indices["latch_time"])
