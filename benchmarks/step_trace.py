@@ -8,7 +8,9 @@ Runs a short sweep (default 25 designs, 0.05 s) under ``jax.profiler.trace`` wit
 in: the largest count shared by many kernels is the Newton body (iterations the batch executes), the next
 largest the step body (steps), a small one the refresh (output intervals). The
 trace keeps a bounded number of events, so it covers part of the run; the counts are relative to that part, and
-tracing slows each kernel, so the times are for proportions, not for speed (``step_cost.py`` is).
+tracing slows each kernel, so the times are for proportions, not for speed (``step_cost.py`` is). Also the traced
+time's share per kernel kind (the kernel's name without its number: fusions named after their ops, ``dot``,
+``copy``, YNNPACK's ``ynn_fusion`` dots) and the 15 costliest kernels.
 """
 
 from __future__ import annotations
@@ -67,6 +69,9 @@ def main() -> None:
     in_iteration = [k for k in count if abs(count[k] - iteration_calls) <= 2]
     in_step = [k for k in count if abs(count[k] - step_calls) <= 2]
     total = sum(time_us.values())
+    kinds = collections.Counter()
+    for name, t in time_us.items():
+        kinds[name.split(".")[0]] += t  # "copy_bitcast_fusion.2" -> "copy_bitcast_fusion"
     summary = dict(
         batch=args.batch, t_end=args.t_end, dt=config.dt,
         newton_iterations_per_design_step=per_design,
@@ -77,9 +82,15 @@ def main() -> None:
         traced_kernel_time_share_step_outside_newton=sum(time_us[k] for k in in_step) / total,
         mean_traced_kernel_us_in_newton=sum(time_us[k] for k in in_iteration) / (len(in_iteration) * iteration_calls),
         steps_traced=step_calls,
+        time_share_by_kind={k: t / total for k, t in kinds.most_common(15)},
+        top_kernels=[dict(name=k, time_share=t / total, calls=count[k], mean_us=t / count[k])
+                     for k, t in time_us.most_common(15)],
     )
     for key, value in summary.items():
+        if isinstance(value, (dict, list)):
+            continue
         print(f"{key:46s} {value:.4g}" if isinstance(value, float) else f"{key:46s} {value}")
+    print("time share by kernel kind:", ", ".join(f"{k} {v:.3f}" for k, v in summary["time_share_by_kind"].items()))
     if args.out:
         write_json(args.out, dict(machine=machine, **summary))
 

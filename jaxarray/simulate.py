@@ -264,7 +264,7 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
     ref = jnp.asarray(design.stiffness)
     def batched(x):
         x = jnp.where(ref == ref, x, x)
-        return x + 0.0 * ref if jnp.issubdtype(x.dtype, jnp.floating) else x
+        return x + 0.0 * ref * ref if jnp.issubdtype(x.dtype, jnp.floating) else x
 
     carry0 = jax.tree_util.tree_map(batched, carry0)
     first = sample(carry0)

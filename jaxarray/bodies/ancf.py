@@ -29,19 +29,24 @@ def _gauss01(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def shape_functions(xi: Array, l: Array) -> tuple[Array, Array, Array]:
-    """Shape functions and their first and second xi-derivatives, each ``(len(xi), 4)``."""
-    s = jnp.stack([1 - 3 * xi**2 + 2 * xi**3, l * (xi - 2 * xi**2 + xi**3),
-                   3 * xi**2 - 2 * xi**3, l * (xi**3 - xi**2)], -1)
-    ds = jnp.stack([-6 * xi + 6 * xi**2, l * (1 - 4 * xi + 3 * xi**2),
-                    6 * xi - 6 * xi**2, l * (3 * xi**2 - 2 * xi)], -1)
-    dds = jnp.stack([-6 + 12 * xi, l * (-4 + 6 * xi), 6 - 12 * xi, l * (6 * xi - 2)], -1)
-    return s, ds, dds
+    """Shape functions and their first and second xi-derivatives, each ``(len(xi), 4)``.
+
+    The polynomials in xi are evaluated with NumPy where xi is concrete (the Gauss points), so a traced
+    element length ``l`` adds one scaling of the columns ``[1, l, 1, l]`` to the program, not the polynomials."""
+    xp = np if isinstance(xi, np.ndarray) else jnp
+    xi2, xi3 = xi * xi, xi * xi * xi
+    s = xp.stack([1 - 3 * xi2 + 2 * xi3, xi - 2 * xi2 + xi3, 3 * xi2 - 2 * xi3, xi3 - xi2], -1)
+    ds = xp.stack([-6 * xi + 6 * xi2, 1 - 4 * xi + 3 * xi2, 6 * xi - 6 * xi2, 3 * xi2 - 2 * xi], -1)
+    dds = xp.stack([-6 + 12 * xi, -4 + 6 * xi, 6 - 12 * xi, 6 * xi - 2], -1)
+    scale = jnp.stack([jnp.ones_like(l), l, jnp.ones_like(l), l]) if isinstance(l, jax.Array) else \
+        np.array([1.0, l, 1.0, l])
+    return s * scale, ds * scale, dds * scale
 
 
 def element_mass_matrix(rho_a, l) -> Float[Array, "8 8"]:
     """``rho A int_0^l S^T S dx`` for one element (exact with 4 Gauss points)."""
     xi, w = _gauss01(4)
-    s, _, _ = shape_functions(jnp.asarray(xi), l)
+    s, _, _ = shape_functions(xi, l)
     m4 = jnp.einsum("g,gi,gj->ij", jnp.asarray(w), s, s) * rho_a * l
     return jnp.kron(m4, jnp.eye(2))
 
@@ -49,7 +54,7 @@ def element_mass_matrix(rho_a, l) -> Float[Array, "8 8"]:
 def element_strains(e: Float[Array, " 8"], l, n_gauss: int) -> tuple[Array, Array]:
     """Axial Green strain and curvature [1/m] at the element's Gauss points."""
     xi, _ = _gauss01(n_gauss)
-    _, ds, dds = shape_functions(jnp.asarray(xi), l)
+    _, ds, dds = shape_functions(xi, l)
     nodes = e.reshape(4, 2)
     rx = ds @ nodes / l
     rxx = dds @ nodes / l**2
@@ -112,7 +117,7 @@ class ANCFPanel(AbstractPanel):
         vjp inside the step, equal to it to round-off)."""
         _, ea, ei, l = self._section(params)
         xi, w = _gauss01(self.n_gauss)
-        _, ds, dds = shape_functions(jnp.asarray(xi), l)
+        _, ds, dds = shape_functions(xi, l)
         d1, d2 = ds / l, dds / l**2                                          # d/dx, d^2/dx^2 (g, 4)
         nodes, vel = e.reshape(4, 2), ev.reshape(4, 2)
         rx, rxx, vx, vxx = d1 @ nodes, d2 @ nodes, d1 @ vel, d2 @ vel         # (g, 2)

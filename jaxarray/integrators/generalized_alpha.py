@@ -286,12 +286,13 @@ class GeneralizedAlpha(eqx.Module):
             k, (_, _, dq) = c
             return (k < self.iterations) | (active & (k < self.max_iterations) & (dq > self.tol))
 
-        # Batched like the state and, under forward-mode AD, with a tangent like it (inf + 0 a is inf): the loop's
-        # batching and nonzero-tangent fixpoints then converge in one pass.
+        # Batched like the state and, under forward-mode AD, with a tangent like it (inf + 0 a is inf), and so is the
+        # iteration count: the loop's batching and nonzero-tangent fixpoints then converge in one pass.
         inf = jnp.full_like(state.a[0], jnp.inf) + 0.0 * state.a[0]
         start = (state.a, state.lam, inf)
         if self.max_iterations > self.iterations:
-            taken, carry = jax.lax.while_loop(needed, more, (jnp.zeros_like(inf, dtype=int), start))
+            count = jnp.where(inf > 0, 0, 0)  # batched like inf too (zeros_like would not be)
+            taken, carry = jax.lax.while_loop(needed, more, (count, start))
         else:  # a fixed count: a scan, which reverse-mode autodiff can differentiate
             carry, _ = jax.lax.scan(newton, start, None, length=self.iterations)
             taken = jnp.asarray(self.iterations)
