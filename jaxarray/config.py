@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Literal
 
 from .params import InvalidParameterError
@@ -45,6 +46,10 @@ DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
 #: (measured once, not stored); the clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid;
 #: ``benchmarks/results/sweep_5x5_*_refresh_2ms/``).
 DEFAULT_REFRESH_INTERVAL = {"clearance": 2.0e-3, "ideal": 1.0e-3}
+#: Config fields that must be integers, and those that must be real numbers (``dt`` and ``refresh_interval`` may be
+#: None: their defaults).
+_INTEGER_FIELDS = ("n_panels", "n_elements", "newton_iterations", "newton_max_iterations", "gauss_points")
+_REAL_FIELDS = ("t_end", "dt", "output_interval", "refresh_interval", "rho_inf", "newton_tol", "newton_stop_tol")
 #: Most time steps one run may take (1e9 steps of 2e-5 s is 5.5 hours of simulated time).
 MAX_STEPS = 10**9
 
@@ -131,6 +136,15 @@ class Config:
             raise InvalidParameterError(f"system = {self.system!r} must be 'flexible' or 'rigid'")
         if self.joints not in ("clearance", "ideal"):
             raise InvalidParameterError(f"joints = {self.joints!r} must be 'clearance' or 'ideal'")
+        for name in _INTEGER_FIELDS + _REAL_FIELDS:  # NumPy scalars as Python numbers (one hash, one program)
+            v = getattr(self, name)
+            if v is None and name in ("dt", "refresh_interval"):
+                continue
+            kind = numbers.Integral if name in _INTEGER_FIELDS else numbers.Real
+            if isinstance(v, bool) or not isinstance(v, kind):
+                need = "an integer" if kind is numbers.Integral else "a number"
+                raise InvalidParameterError(f"{name} = {v!r} must be {need} (it is a {type(v).__name__})")
+            object.__setattr__(self, name, int(v) if kind is numbers.Integral else float(v))
         if self.dt is None:
             object.__setattr__(self, "dt", DEFAULT_DT[self.system, self.joints])
         for name, allowed in (("ccl", ("linear", "cables")), ("settle_angle", ("chord", "hinge", "absolute")),

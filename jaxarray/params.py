@@ -170,7 +170,10 @@ _NONNEGATIVE = (
 
 def _check(name: str, value, ok, requirement: str) -> None:
     try:
-        v = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
+        if raw.dtype.kind not in "iuf":  # not a string ("0.1"), None, a bool or an object, which float() would take
+            raise TypeError
+        v = raw.astype(float)
     except (TypeError, ValueError):
         raise InvalidParameterError(f"{name} = {value!r} is not a number (a {type(value).__name__})") from None
     if v.size == 0:
@@ -216,9 +219,17 @@ def validate_params(params: Params, n_hinges: int | None = None) -> None:
             shape = np.shape(getattr(params, name))
             if not shape or shape[-1] != n_hinges:
                 raise InvalidParameterError(
-                    f"{name} has shape {shape}; the configuration has {n_hinges} hinges"
+                    f"{name} = {_fmt(np.asarray(getattr(params, name), float))} has shape {shape}; the "
+                    f"configuration has {n_hinges} hinge{'s' if n_hinges != 1 else ''}, one value each"
                 )
     _check("lock_angle", params.lock_angle, lambda v: v > 0, "> 0")
+    # A hinge angle is measured within pi of half its lock angle (ArraySystem.hinge_angles), so the folded hinge (0)
+    # and the furthest latched one (lock angle + overtravel + free play) must both lie inside that window.
+    reach = np.asarray(params.latch_overtravel, float) + np.asarray(params.latch_free_play, float)
+    reach = reach[..., None] if reach.ndim else reach  # a batch of scalars against the batch's per-hinge rows
+    _check("lock_angle", params.lock_angle, lambda v: 0.5 * v + reach < math.pi,
+           f"< 2 pi - 2 (latch_overtravel + latch_free_play) = {_fmt(2 * math.pi - 2 * reach)} rad (hinge angles "
+           "are measured within pi of half the lock angle: a larger one would read the folded hinge as a turn)")
 
 
 def validate_design(design: Design) -> None:

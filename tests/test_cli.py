@@ -172,6 +172,7 @@ BAD_INPUTS = [
     (["--set", "hub_mass=-5"], "hub_mass"),
     (["--set", "restitution=inf"], "restitution"),
     (["--set", "lock_angle=1"], "lock_angle"),
+    (["--set", "lock_angle=0.5pi,2.2pi"], "lock_angle"),  # the folded hinge would read as a full turn
     (["--system", "floppy"], "--system"),
     (["--plot", "fig.notaformat"], "--plot"),
 ]

@@ -198,10 +198,46 @@ def test_bad_newton_settings_are_refused_by_name(field, value):
         ja.Config(**{field: value})
 
 
-@pytest.mark.parametrize("field,value", [("friction", "high"), ("restitution", None), ("panel_modulus", [])])
+@pytest.mark.parametrize("field,value", [("friction", "high"), ("restitution", None), ("panel_modulus", []),
+                                         ("friction", "0.1"), ("friction", True)])
 def test_type_errors_name_the_field(field, value):
-    with pytest.raises(ja.InvalidParameterError, match=field):
+    """A number written as a string, None or a bool is refused by name, as NumPy's float() would take the first
+    and the last (friction "0.1" used to pass validation and fail inside JAX's tracing)."""
+    with pytest.raises(ja.InvalidParameterError, match=f"{field} = .* (is not a number|holds no value)"):
         ja.validate_params(ja.Params().replace(**{field: value}))
+
+
+def test_lock_angles_stay_inside_the_hinge_angle_window():
+    """A hinge angle is measured within pi of half its lock angle: at 1.9 pi the folded hinge still reads 0, at
+    2.2 pi it would read 2 pi (a full turn, so the run would start latched); such lock angles are refused by name,
+    and so is one whose overtravel and free play reach past the window."""
+    system = ja.ArraySystem(ja.Config(system="rigid"))
+    near = ja.Params(lock_angle=(0.5 * math.pi, 1.9 * math.pi))
+    ja.validate_params(near, n_hinges=2)
+    np.testing.assert_allclose(np.asarray(system.hinge_angles(system.initial_coords(near), near)), 0.0, atol=1e-12)
+    for bad in (ja.Params(lock_angle=(0.5 * math.pi, 2.2 * math.pi)),
+                ja.Params(lock_angle=(0.5 * math.pi, 1.9 * math.pi), latch_overtravel=0.4)):
+        with pytest.raises(ja.InvalidParameterError, match=r"lock_angle = .* must be < 2 pi - 2 \(latch_overtravel"):
+            ja.validate_params(bad, n_hinges=2)
+
+
+def test_per_hinge_values_of_the_wrong_length_are_named_with_their_value():
+    with pytest.raises(ja.InvalidParameterError, match=r"spring_ratio = \[2.\] has shape \(1,\); the configuration "
+                                                        "has 2 hinges, one value each"):
+        ja.validate_params(ja.Params(spring_ratio=(2.0,)), n_hinges=2)
+
+
+def test_config_takes_numpy_scalars_as_numbers_and_refuses_other_types():
+    """NumPy integers and floats are numbers (they were refused as "must be an integer"); stored as Python numbers,
+    so equal configurations are one static argument (one compiled program). Bools and strings are refused."""
+    c = ja.Config(n_panels=np.int64(3), t_end=np.float64(2.0), rho_inf=np.float64(0.5))
+    assert c == ja.Config(n_panels=3, t_end=2.0, rho_inf=0.5) and hash(c) == hash(ja.Config(n_panels=3, t_end=2.0,
+                                                                                               rho_inf=0.5))
+    assert type(c.n_panels) is int and type(c.t_end) is float
+    for field, value, word in (("n_panels", True, "an integer"), ("rho_inf", "0.5", "a number"),
+                               ("rho_inf", None, "a number"), ("t_end", "1", "a number")):
+        with pytest.raises(ja.InvalidParameterError, match=f"{field} = .* must be {word}"):
+            ja.Config(**{field: value})
 
 
 def test_a_stored_results_file_holds_no_code(stored):

@@ -315,6 +315,8 @@ def test_cli_sweep_rejects_bad_options(tmp_path, capsys, monkeypatch):
     assert "grid" in capsys.readouterr().err
     assert main(["sweep", "--vary", "nonsense=1,2", "--out", str(tmp_path / "b")]) == 2
     assert "unknown parameter" in capsys.readouterr().err
+    assert main(["sweep", "--vary", "friction=pi,0", "--out", str(tmp_path / "b")]) == 2  # as --set: pi for angles
+    assert "friction = 'pi' is not a number (multiples of pi are for angle fields only)" in capsys.readouterr().err
     assert main(["sweep", "--stiffness-range", "0.1", "-1", "--out", str(tmp_path / "c")]) == 2
     assert main(["sweep", "--cpu-devices", "0", "--out", str(tmp_path / "d")]) == 2
     assert "--cpu-devices" in capsys.readouterr().err

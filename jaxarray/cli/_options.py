@@ -156,6 +156,12 @@ def _plain_number(text: str, name: str) -> float:
         raise ValueError(f"{name} = {text.strip()!r} is not a number{hint}") from None
 
 
+def parse_value(text: str, name: str) -> float:
+    """A value of the Params field ``name`` from the command line: an angle field (unit rad) also takes multiples
+    of pi (:func:`parse_angle`), any other field a plain number. Raises ValueError naming the field."""
+    return parse_angle(text, name) if PARAM_UNITS.get(name, ("",))[0] == "rad" else _plain_number(text, name)
+
+
 def parse_set(items: Sequence[str], params: Params | None = None) -> tuple[Params, dict[str, Any]]:
     """Apply ``NAME=VALUE`` overrides to ``params`` (default: :class:`Params()`).
 
@@ -179,10 +185,7 @@ def parse_set(items: Sequence[str], params: Params | None = None) -> tuple[Param
         parts = [p for p in raw.split(",") if p.strip()]
         if not parts:
             raise ValueError(f"{name} = {raw!r}: no value given")
-        if PARAM_UNITS.get(name, ("",))[0] == "rad":
-            values = [parse_angle(p, name) for p in parts]
-        else:
-            values = [_plain_number(p, name) for p in parts]
+        values = [parse_value(p, name) for p in parts]
         if isinstance(default, (tuple, list)):
             if len(values) != len(default):
                 raise ValueError(f"{name} = {raw!r} needs {len(default)} comma-separated values")

@@ -21,8 +21,8 @@ from ._options import (
     grid_shape,
     host_port,
     model_config,
-    parse_angle,
     parse_set,
+    parse_value,
     user_input,
     value_range,
 )
@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
                 raise ValueError(f"--vary {name} = {raw!r}: unknown parameter (see `jaxarray params`)")
             if isinstance(getattr(params, name), tuple):
                 raise ValueError(f"--vary {name}: vector parameters cannot be varied from the command line")
-            values = [parse_angle(v, name) for v in raw.split(",") if v.strip()]
+            values = [parse_value(v, name) for v in raw.split(",") if v.strip()]  # pi only for angle fields
             if not values:
                 raise ValueError(f"--vary {name} = {raw!r}: no values given")
             designs, params = expand(designs, params, name, values)
