@@ -98,6 +98,10 @@ class Config:
     against a converged reference it moves the flexible indices far less than their time-step error, and
     the chaotic rigid clearance-joint T_s, F_max and impulse sum within the spread a 1e-12 change of K makes
     (``benchmarks/results/newton_iterations.json``).
+    newton_stop: what must fall below newton_stop_tol: ``"correction"`` (the default) the last correction;
+    ``"contraction"`` the distance to the solution estimated from the contraction rate of the iterations
+    (:class:`jaxarray.integrators.GeneralizedAlpha`), which often ends a step after one iteration where the
+    correction rule takes two (an option under study, issue 14: ``benchmarks/batch_iterations.py``).
     newton_tol: largest accepted last Newton correction of a coordinate (m for positions, - for
     slopes); a step above it, or a non-finite state, marks the run as failed. Friction stick-slip
     transitions can hold Newton in a 2-cycle of ~5e-7 in a slope coordinate, and latch stop/hook contacts
@@ -126,6 +130,7 @@ class Config:
     newton_max_iterations: int = 20
     newton_tol: float = 1.0e-5
     newton_stop_tol: float = 1.0e-9
+    newton_stop: Literal["correction", "contraction"] = "correction"
     gauss_points: int = 5
     ccl: Literal["linear", "cables"] = "linear"
     settle_angle: Literal["chord", "hinge", "absolute"] = "chord"
@@ -147,7 +152,8 @@ class Config:
             object.__setattr__(self, name, int(v) if kind is numbers.Integral else float(v))
         if self.dt is None:
             object.__setattr__(self, "dt", DEFAULT_DT[self.system, self.joints])
-        for name, allowed in (("ccl", ("linear", "cables")), ("settle_angle", ("chord", "hinge", "absolute")),
+        for name, allowed in (("ccl", ("linear", "cables")), ("newton_stop", ("correction", "contraction")),
+                              ("settle_angle", ("chord", "hinge", "absolute")),
                               ("settle_measure", ("lock", "final", "window"))):
             if getattr(self, name) not in allowed:
                 raise InvalidParameterError(f"{name} = {getattr(self, name)!r} must be one of {allowed}")

@@ -169,7 +169,8 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
     that validate a whole batch once (sweeps, sensitivities, benchmarks) and vmap this function."""
     system = ArraySystem(config)
     integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations,
-                             max_iterations=config.newton_max_iterations, tol=config.newton_stop_tol)
+                             max_iterations=config.newton_max_iterations, tol=config.newton_stop_tol,
+                             stop=config.newton_stop)
     h, nsub = config.dt, config.steps_per_output
     dtype = jnp.result_type(float)
 

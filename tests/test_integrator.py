@@ -203,11 +203,16 @@ def test_default_newton_stopping_rule_matches_a_converged_reference():
     both latches, against the same model solved to 1e-10 with three iterations at least and a matrix refreshed
     at every 1 ms output (independent of where the default stops and of how stale its matrix is). Measured:
     latch steps equal, theta within 1.7e-10 rad, F_max 1.6e-7 and lock torque 9.6e-10 relative, 1.0076
-    iterations per step (1.1e-10 rad and 5.6e-10 with the matrix refreshed every 1 ms)."""
+    iterations per step (1.1e-10 rad and 5.6e-10 with the matrix refreshed every 1 ms).
+
+    The opt-in contraction rule (``newton_stop="contraction"``: the distance to the solution estimated from the
+    contraction rate stays below 1e-9) against the same reference. Measured: latch steps equal, theta within
+    1.65e-9 rad, F_max 2.8e-6 and lock torque 6.7e-8 relative (the error the rule allows, ~1e-9 m, where the
+    correction rule stops about ten times closer), 1.0021 iterations per step against 1.0076."""
     params = ja.Params(lock_angle=(0.05 * math.pi, 0.1 * math.pi))
     runs = {}
     reference = dict(newton_iterations=3, newton_stop_tol=1e-10, refresh_interval=1e-3)
-    for name, changes in (("default", {}), ("reference", reference)):
+    for name, changes in (("default", {}), ("reference", reference), ("contraction", dict(newton_stop="contraction"))):
         config = ja.Config(t_end=0.8, **changes)
         result = ja.simulate(params, DESIGN, config)
         runs[name] = (result, ja.compute_indices(result, params, config))
@@ -218,3 +223,9 @@ def test_default_newton_stopping_rule_matches_a_converged_reference():
     assert abs(float(ind.max_contact_force) / float(ref_ind.max_contact_force) - 1) < 5e-7
     assert abs(float(ind.max_lock_torque) / float(ref_ind.max_lock_torque) - 1) < 2e-9
     assert 1.0 <= float(r.newton_iterations) < 1.03 and float(ref.newton_iterations) >= 3.0
+    c, c_ind = runs["contraction"]
+    np.testing.assert_array_equal(c.latch_time, ref.latch_time)
+    assert float(np.max(np.abs(c.theta - ref.theta))) < 5e-9
+    assert abs(float(c_ind.max_contact_force) / float(ref_ind.max_contact_force) - 1) < 1e-5
+    assert abs(float(c_ind.max_lock_torque) / float(ref_ind.max_lock_torque) - 1) < 2e-7
+    assert 1.0 <= float(c.newton_iterations) < float(r.newton_iterations)

@@ -192,7 +192,7 @@ def test_simulate_refuses_a_batched_design_outside_vmap():
 
 
 @pytest.mark.parametrize("field,value", [("newton_stop_tol", 0.0), ("newton_stop_tol", float("nan")),
-                                         ("newton_tol", -1e-5), ("newton_iterations", 0)])
+                                         ("newton_tol", -1e-5), ("newton_iterations", 0), ("newton_stop", "fast")])
 def test_bad_newton_settings_are_refused_by_name(field, value):
     with pytest.raises(ja.InvalidParameterError, match=f"{field} = "):
         ja.Config(**{field: value})

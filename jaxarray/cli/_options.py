@@ -318,6 +318,10 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--settle-measure", choices=("lock", "final", "window"), default=c.settle_measure,
                    help="its 'angle change': deviation from the lock angle, from the final value, or the range "
                         "over a sliding window of settle_window (default: %(default)s)")
+    p.add_argument("--newton-stop", choices=("correction", "contraction"), default=c.newton_stop,
+                   help="Newton stopping rule: stop when the last correction is below newton_stop_tol, or when the "
+                        "distance to the solution estimated from the contraction rate is (fewer iterations per "
+                        "step in a batch; default: %(default)s)")
     add_params_options(p)
 
 
@@ -351,7 +355,7 @@ def model_config(args: argparse.Namespace) -> Config:
     """The Config of the model options (:func:`add_model_options`)."""
     return Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
                   output_interval=args.output_interval, ccl=args.ccl, settle_angle=args.settle_angle,
-                  settle_measure=args.settle_measure)
+                  settle_measure=args.settle_measure, newton_stop=args.newton_stop)
 
 
 # ---------------------------------------------------------------- checks before any work

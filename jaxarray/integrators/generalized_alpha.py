@@ -36,13 +36,16 @@ from ._dense import inv, solve_unpivoted
 
 
 class AlphaState(eqx.Module):
-    """q, v, a (acceleration), abar (algorithmic acceleration), lam (multipliers)."""
+    """q, v, a (acceleration), abar (algorithmic acceleration), lam (multipliers), eta: the Newton contraction
+    factor theta / (1 - theta) last measured (the ``"contraction"`` stopping rule's estimate for a step's first
+    iteration; 1 before any measurement)."""
 
     q: Float[Array, " n"]
     v: Float[Array, " n"]
     a: Float[Array, " n"]
     abar: Float[Array, " n"]
     lam: Float[Array, " m"]
+    eta: Float[Array, ""]
 
 
 Blocks = tuple[tuple[int, int, int], ...]
@@ -163,15 +166,24 @@ class StepProblem(eqx.Module):
         return self.mass @ a if self.mass_product is None else self.mass_product(a)
 
 
+#: Smallest contraction factor eta the ``"contraction"`` rule assumes for a step's first iteration (its estimate
+#: comes from the previous steps' iterations): a first correction is accepted only up to ``tol / ETA_FLOOR``.
+ETA_FLOOR = 1.0e-2
+
+
 class GeneralizedAlpha(eqx.Module):
     """Fixed-step generalized-alpha with modified Newton iterations.
 
     Every step takes ``iterations`` Newton iterations, then continues (up to ``max_iterations`` in
-    all) only while the last correction exceeds ``tol``. The predictor (``a_{n+1} = a_n``) is so close
-    at small steps that one iteration usually meets a tight ``tol``; under ``vmap`` extra iterations run
-    for the whole batch while any member needs them (converged members are held). With
-    ``max_iterations == iterations`` the loop is a ``lax.scan``, so reverse-mode gradients through a step
-    exist (a ``while_loop`` supports forward mode only).
+    all) only while the error left exceeds ``tol``: with ``stop="correction"`` (the default) the last
+    correction itself; with ``stop="contraction"`` the estimate ``eta |dq_k|`` of the distance to the solution,
+    ``eta = theta / (1 - theta)`` with the contraction rate ``theta = |dq_k| / |dq_(k-1)|`` of linear convergence,
+    for a step's first iteration the last measured eta, at least :data:`ETA_FLOOR` (Hairer & Wanner, Solving
+    ODEs II, sec. IV.8, the stopping rule of implicit Runge-Kutta codes such as RADAU5).
+    The predictor (``a_{n+1} = a_n``) is so close at small steps that one iteration usually meets a tight ``tol``;
+    under ``vmap`` extra iterations run for the whole batch while any member needs them (converged members are
+    held). With ``max_iterations == iterations`` the loop is a ``lax.scan``, so reverse-mode gradients through a
+    step exist (a ``while_loop`` supports forward mode only).
     """
 
     h: float = eqx.field(static=True)
@@ -179,6 +191,7 @@ class GeneralizedAlpha(eqx.Module):
     iterations: int = eqx.field(static=True, default=3)
     max_iterations: int = eqx.field(static=True, default=8)
     tol: float = eqx.field(static=True, default=1e-6)
+    stop: str = eqx.field(static=True, default="correction")
 
     @property
     def coefficients(self) -> tuple[float, float, float, float]:
@@ -215,7 +228,7 @@ class GeneralizedAlpha(eqx.Module):
         kkt = jnp.block([[problem.mass, gq.T], [gq, jnp.zeros((m, m))]])
         sol = inv(kkt) @ jnp.concatenate([self.force(problem, q, v), -hess_vv])
         a = sol[:n]
-        return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:])
+        return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:], eta=jnp.ones((), a.dtype))
 
     def iteration_matrix(self, problem: StepProblem, state: AlphaState) -> IterationMatrix:
         """Invert the slowly varying part of the iteration matrix at ``state``."""
@@ -261,7 +274,7 @@ class GeneralizedAlpha(eqx.Module):
             return q_pred + h * h * beta * abar, v_pred + h * gamma * abar
 
         def newton(carry, _):
-            a, lam, dq_prev = carry
+            a, lam, dq_prev, eta = carry
             q, v = kinematics(a)
             # Mechanism block at the current iterate: H = -(f_s + gamma' f_sdot) / beta'.
             s, s_dot = jax.jvp(problem.interface, (q,), (v,))
@@ -276,27 +289,32 @@ class GeneralizedAlpha(eqx.Module):
             # A correction that did not shrink marks a 2-cycle across a friction stick-slip corner:
             # take half of it (Newton is otherwise undamped).
             x = jnp.where(dq > 0.9 * dq_prev, 0.5, 1.0) * x
-            return (a + x[:n], lam + x[n:], dq), None
+            if self.stop == "contraction":  # theta / (1 - theta) from this and the last correction (first: kept)
+                theta = dq / dq_prev
+                eta = jnp.where(jnp.isinf(dq_prev), eta, jnp.where(theta < 1.0, theta / (1.0 - theta), jnp.inf))
+            return (a + x[:n], lam + x[n:], dq, eta), None
 
         def more(c):
             k, inner = c
             return k + 1, newton(inner, None)[0]
 
         def needed(c):
-            k, (_, _, dq) = c
-            return (k < self.iterations) | (active & (k < self.max_iterations) & (dq > self.tol))
+            k, (_, _, dq, eta) = c
+            left = eta * dq if self.stop == "contraction" else dq
+            return (k < self.iterations) | (active & (k < self.max_iterations) & (left > self.tol))
 
         # Batched like the state and, under forward-mode AD, with a tangent like it (inf + 0 a is inf), and so is the
         # iteration count: the loop's batching and nonzero-tangent fixpoints then converge in one pass.
         inf = jnp.full_like(state.a[0], jnp.inf) + 0.0 * state.a[0]
-        start = (state.a, state.lam, inf)
+        start = (state.a, state.lam, inf, jnp.maximum(state.eta, ETA_FLOOR))
         if self.max_iterations > self.iterations:
             count = jnp.where(inf > 0, 0, 0)  # batched like inf too (zeros_like would not be)
             taken, carry = jax.lax.while_loop(needed, more, (count, start))
         else:  # a fixed count: a scan, which reverse-mode autodiff can differentiate
             carry, _ = jax.lax.scan(newton, start, None, length=self.iterations)
             taken = jnp.asarray(self.iterations)
-        a, lam, dq = carry
+        a, lam, dq, eta = carry
         abar = abar_base + c_ab * a
         q, v = kinematics(a)
-        return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam), dq, taken
+        eta = eta if self.stop == "contraction" else state.eta
+        return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam, eta=eta), dq, taken
