@@ -5,6 +5,7 @@ and the optimizers' coordinates x = (K [N m/rad], theta_r / pi [-]) with their b
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -28,6 +29,8 @@ def design_grid(stiffness: tuple[float, float] = STIFFNESS_RANGE,
     """A uniform ``shape = (n_K, n_theta)`` grid over ``stiffness`` [N m/rad] x ``residual_preload``
     [rad] (seed §3.4: 5 x 5 over [0.1, 0.5] x [0.5, 2.5] pi), flattened K-major: design
     ``i * n_theta + j`` has the i-th stiffness and the j-th preload."""
+    if len(shape) != 2 or not all(isinstance(s, numbers.Integral) and not isinstance(s, bool) for s in shape):
+        raise InvalidParameterError(f"grid shape = {shape!r} must be two integers (n_K, n_theta)")
     nk, nt = (int(s) for s in shape)
     if nk < 1 or nt < 1:
         raise InvalidParameterError(f"grid shape = {shape!r} must have both sizes >= 1")

@@ -270,3 +270,11 @@ def test_plot_of_a_damaged_results_file_is_one_line(stored, tmp_path, capsys, da
     err = capsys.readouterr().err
     assert err.startswith("error:") and err.count("\n") == 1 and "results.npz" in err, err
     assert not (out / "figures").exists()
+
+
+def test_a_grid_shape_must_be_two_whole_sizes():
+    """A fractional size was truncated in silence ((2.7, 1) gave 2 designs); NumPy integers are whole sizes."""
+    for bad in ((2.7, 1), (2,), (True, 2), ("2", 2)):
+        with pytest.raises(ja.InvalidParameterError, match="grid shape = .* must be two integers"):
+            design_grid(shape=bad)
+    assert design_grid(shape=(np.int64(2), 3)).stiffness.shape == (6,)
