@@ -46,9 +46,10 @@ DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
 #: (measured once, not stored); the clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid;
 #: ``benchmarks/results/sweep_5x5_*_refresh_2ms/``).
 DEFAULT_REFRESH_INTERVAL = {"clearance": 2.0e-3, "ideal": 1.0e-3}
-#: Config fields that must be integers, and those that must be real numbers (``dt`` and ``refresh_interval`` may be
-#: None: their defaults).
-_INTEGER_FIELDS = ("n_panels", "n_elements", "newton_iterations", "newton_max_iterations", "gauss_points")
+#: Config fields that must be integers, with their smallest values, and those that must be real numbers (``dt`` and
+#: ``refresh_interval`` may be None: their defaults).
+_INTEGER_MINIMUM = {"n_panels": 1, "n_elements": 1, "newton_iterations": 1, "newton_max_iterations": 1,
+                    "gauss_points": 2}
 _REAL_FIELDS = ("t_end", "dt", "output_interval", "refresh_interval", "rho_inf", "newton_tol", "newton_stop_tol")
 #: Most time steps one run may take (1e9 steps of 2e-5 s is 5.5 hours of simulated time).
 MAX_STEPS = 10**9
@@ -141,11 +142,11 @@ class Config:
             raise InvalidParameterError(f"system = {self.system!r} must be 'flexible' or 'rigid'")
         if self.joints not in ("clearance", "ideal"):
             raise InvalidParameterError(f"joints = {self.joints!r} must be 'clearance' or 'ideal'")
-        for name in _INTEGER_FIELDS + _REAL_FIELDS:  # NumPy scalars as Python numbers (one hash, one program)
+        for name in (*_INTEGER_MINIMUM, *_REAL_FIELDS):  # NumPy scalars as Python numbers (one hash, one program)
             v = getattr(self, name)
             if v is None and name in ("dt", "refresh_interval"):
                 continue
-            kind = numbers.Integral if name in _INTEGER_FIELDS else numbers.Real
+            kind = numbers.Integral if name in _INTEGER_MINIMUM else numbers.Real
             if isinstance(v, bool) or not isinstance(v, kind):
                 need = "an integer" if kind is numbers.Integral else "a number"
                 raise InvalidParameterError(f"{name} = {v!r} must be {need} (it is a {type(v).__name__})")
@@ -160,12 +161,11 @@ class Config:
         positive = ("t_end", "dt", "output_interval", "newton_tol", "newton_stop_tol")
         for name in positive + (() if self.refresh_interval is None else ("refresh_interval",)):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if not (math.isfinite(v) and v > 0):  # a float by now
                 raise InvalidParameterError(f"{name} = {v!r} must be a finite number > 0")
-        for name, lo in (("n_panels", 1), ("n_elements", 1), ("newton_iterations", 1),
-                         ("newton_max_iterations", 1), ("gauss_points", 2)):
+        for name, lo in _INTEGER_MINIMUM.items():
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= lo):
+            if v < lo:  # an int by now
                 raise InvalidParameterError(f"{name} = {v!r} must be an integer >= {lo}")
         if self.newton_max_iterations < self.newton_iterations:
             raise InvalidParameterError(

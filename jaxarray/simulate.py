@@ -261,7 +261,8 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
     # Every carry leaf takes the batch axis of the design from the start (select(p, x, x) is x; XLA drops it), so
     # under vmap the scans' batching fixpoint converges in one pass instead of re-batching the bodies.
     # Likewise every floating carry leaf takes a tangent under forward-mode AD with respect to K from the start
-    # (x + 0 K is x), so the scans' and loops' nonzero-tangent fixpoints also converge in one pass.
+    # (x + 0 K K is x), so the scans' and loops' nonzero-tangent fixpoints also converge in one pass; its tangent
+    # 0 (2 K dK) is batched like the designs too (that of 0 K, 0 dK, is not: vmap over jacfwd re-batched every scan).
     ref = jnp.asarray(design.stiffness)
     def batched(x):
         x = jnp.where(ref == ref, x, x)

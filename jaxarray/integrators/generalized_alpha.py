@@ -316,5 +316,4 @@ class GeneralizedAlpha(eqx.Module):
         a, lam, dq, eta = carry
         abar = abar_base + c_ab * a
         q, v = kinematics(a)
-        eta = eta if self.stop == "contraction" else state.eta
         return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam, eta=eta), dq, taken
