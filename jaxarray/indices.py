@@ -236,16 +236,17 @@ def _window_weights(t, start, length, width):
     return (integral(t[1:]) - integral(t[:-1])) / (t[1:] - t[:-1])
 
 
-@jax.jit
+@functools.partial(jax.jit, static_argnames="config")
 def smooth_indices(result: Result, params: Params, latch_temperature: float = 1.0e-4,
-                   window_width: float = 1.0e-3) -> Indices:
+                   window_width: float = 1.0e-3, config: Config | None = None) -> Indices:
     """Indices of one run as differentiable (piecewise smooth) functions of the trajectory.
 
     - latch time: soft maximum (log-sum-exp, temperature ``latch_temperature`` [s]) over hinges of
       the crossing times interpolated within the crossing step (``Result.latch_time_interpolated``);
       it exceeds the plain index by at most ``latch_temperature * ln(n_hinges)`` and is below it by
       less than one time step ``dt``.
-    - stabilization time: last exit of max_i |psi_i - lock_i| from the band ``settle_tolerance``,
+    - stabilization time: last exit of the settling excursion (``config``'s criterion, as
+      :func:`compute_indices`; default max_i |psi_i - lock_i|) from the band ``settle_tolerance``,
       interpolated linearly between the samples around it, minus the smooth latch time; it is below
       the plain index (which takes the sample after the exit) by less than one output interval.
       Piecewise only: it jumps where an oscillation peak crosses the band.
@@ -258,15 +259,15 @@ def smooth_indices(result: Result, params: Params, latch_temperature: float = 1.
       to the plain index as s -> 0 and T_l -> the plain latch time.
     The status bits and NaNs are those of :func:`compute_indices`.
     """
-    plain = compute_indices(result, params)
+    config = Config() if config is None else config
+    plain = compute_indices(result, params, config)
     nan = jnp.nan
     t = result.t
-    lock = jnp.asarray(params.lock_angle)
     latch = soft_max(result.latch_time_interpolated, latch_temperature)
     latched = jnp.all(~jnp.isnan(result.latch_time_interpolated))
     latch_ok = jnp.where(latched, latch, 0.0)
 
-    dev = jnp.max(jnp.abs(result.psi - lock), axis=-1)
+    dev = settle_excursion(result, params, config.settle_angle, config.settle_measure)
     outside = (dev > params.settle_tolerance) & (t >= latch_ok)
     idx = jnp.arange(t.shape[0])
     last_out = jnp.max(jnp.where(outside, idx, -1))
@@ -285,11 +286,14 @@ def smooth_indices(result: Result, params: Params, latch_temperature: float = 1.
     def keep(value, plain_value):
         return jnp.where(jnp.isnan(plain_value), nan, value)
 
+    def peak(value, plain_value):  # every step's value 0 (e.g. no latch engaged): the p-norm is 0, not the log floor
+        return keep(jnp.where(plain_value == 0, 0.0, value), plain_value)
+
     return Indices(
         latch_time=jnp.where(latched & ~result.failed, latch, nan),
         stabilization_time=keep(stab, plain.stabilization_time),
-        max_contact_force=keep(f_max, plain.max_contact_force),
+        max_contact_force=peak(f_max, plain.max_contact_force),
         impulse_sum=keep(impulse, plain.impulse_sum),
-        max_lock_torque=keep(lock_max, plain.max_lock_torque),
+        max_lock_torque=peak(lock_max, plain.max_lock_torque),
         status=plain.status,
     )

@@ -112,7 +112,7 @@ def jacobian_function(config: Config, wrt: tuple[str, ...], mode: str, checkpoin
     def indices(x, params, design, settings):
         p, d = _apply(params, design, wrt, x)
         r = simulate_unchecked(p, d, config, checkpoint=checkpoint, softmax_temperature=settings.softmax_temperature)
-        idx = smooth_indices(r, p, settings.latch_temperature, settings.window_width)
+        idx = smooth_indices(r, p, settings.latch_temperature, settings.window_width, config=config)
         y = jnp.stack([getattr(idx, n) for n in INDEX_NAMES])
         return y, y
 

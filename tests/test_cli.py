@@ -164,6 +164,8 @@ BAD_INPUTS = [
     (["--residual-preload", "abc"], "residual_preload"),
     (["--residual-preload", "nan"], "residual_preload"),
     (["--residual-preload=-1"], "residual_preload"),
+    (["--residual-preload", "-1pi"], "residual_preload = -3.14"),  # a minus and a digit: a value, not an option
+    (["--dt", "-1e-3"], "dt = -0.001"),
     (["--set", "bearing_radius=0.01"], "bearing_radius"),
     (["--set", "journal_radius=0.02"], "journal_radius"),
     (["--set", "no_such_param=1"], "no_such_param"),

@@ -32,7 +32,11 @@ TIMEOUT = 180
 
 
 def _env(**extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS" and not k.startswith("SLURM_")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SLURM_")}
+    # Every process gets the run's XLA flags (conftest.py's code generator: compiles ~2x faster here) except a
+    # forced device count, which the sweeps set themselves (--cpu-devices; one device per process).
+    flags = [f for f in env.get("XLA_FLAGS", "").split() if not f.startswith("--xla_force_host_platform_device_count")]
+    env["XLA_FLAGS"] = " ".join(flags)
     cache = os.environ.get("JAXARRAY_TEST_CACHE", str(ROOT / ".jax_cache"))
     env.update(JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="1",
                JAXARRAY=f"{sys.executable} -m jaxarray.cli", LAUNCHER="local", NPROC="2")

@@ -151,6 +151,18 @@ def test_series_figure_content():
     assert "K = 0.12 N·m/rad" in fig.get_suptitle()
 
 
+def test_series_of_one_panel_has_no_cable_loop_axis():
+    """One panel, one joint, one hinge, no cable loop (ccl_torque (designs, samples, 0)): two axes, time on the last."""
+    r = _sweep()
+    one = {k: (v[..., :1] if v.ndim == 3 else v) for k, v in r.series.items()}
+    one["ccl_torque"] = r.series["ccl_torque"][..., :0]
+    r = dataclasses.replace(r, series=one, config=Config(n_panels=1))
+    fig = plots._figure_series(r, 0.12)
+    axes = [ax for ax in fig.axes if ax.get_lines()]
+    assert len(fig.axes) == 2 and axes == fig.axes
+    assert fig.axes[-1].get_xlabel() == "time t [s]" and "CCL" not in " ".join(ax.get_ylabel() for ax in fig.axes)
+
+
 def test_series_need_series(tmp_path):
     with pytest.raises(ValueError, match="series"):
         plots.plot_series_by_preload(_sweep(series=False), tmp_path)

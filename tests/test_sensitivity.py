@@ -120,6 +120,34 @@ def test_smooth_indices_within_analytic_bounds_of_plain_ideal(ideal_run):
     _check_bounds(*ideal_run, IDEAL)
 
 
+@pytest.mark.parametrize("criterion", [dict(settle_angle="absolute"), dict(settle_measure="final")])
+def test_smooth_stabilization_time_follows_the_configured_criterion(ideal_run, criterion):
+    """Within the docstring's bound of the plain index under the same Config criterion (it used the chord
+    deviation from the lock angle whatever the Config said), and away from the default criterion's."""
+    r, _, default = ideal_run
+    config = IDEAL.replace(**criterion)
+    plain, smooth = ja.compute_indices(r, BASE, config), smooth_indices(r, BASE, config=config)
+    assert plain.status == smooth.status == 0
+    d_stab = float(smooth.stabilization_time - plain.stabilization_time)
+    assert -IDEAL.output_interval - 1e-4 * math.log(2) - 1e-12 <= d_stab <= IDEAL.dt + 1e-12
+    assert abs(float(smooth.stabilization_time - default.stabilization_time)) > 2 * IDEAL.output_interval, (
+        float(smooth.stabilization_time), float(default.stabilization_time))
+
+
+def test_a_peak_that_stays_zero_is_zero_in_the_smooth_indices_too(ideal_run):
+    """A run whose lock torque is 0 at every step (no latch engaged): the p-norm of zeros is 0 (it read the log
+    floor, 1e-300 times (n_steps + 1)^(1/p), which the docstring's bound [plain, C plain] excludes)."""
+    import equinox as eqx
+
+    r, _, _ = ideal_run
+    zero = jnp.zeros_like(r.lock_torque_peak)
+    floor = jnp.exp(r.softmax_temperature * (math.log(IDEAL.n_steps + 1) + math.log(1e-300) / r.softmax_temperature))
+    r = eqx.tree_at(lambda x: (x.lock_torque, x.lock_torque_peak, x.lock_torque_softmax), r,
+                    (zero, zero, jnp.full_like(r.lock_torque_softmax, floor)))
+    assert float(floor) > 0 and float(ja.compute_indices(r, BASE).max_lock_torque) == 0.0
+    assert float(smooth_indices(r, BASE).max_lock_torque) == 0.0
+
+
 def test_smooth_impulse_tends_to_the_interpolated_window_as_its_width_vanishes(ideal_run):
     """s -> 0: the sigmoid window becomes the plain index's window [T_l, T_l + W], placed at the
     smooth latch time, on the cumulative impulse interpolated linearly (computed here with jnp.interp)."""

@@ -9,6 +9,7 @@ Exit codes: 0 success; 2 bad input (message ``error: ...`` on stderr, nothing co
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -41,7 +42,14 @@ class _Exit(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports ``error: <message>`` and never calls ``sys.exit`` itself."""
+    """argparse that reports ``error: <message>`` and never calls ``sys.exit`` itself, and that reads a value
+    starting with a minus and a digit (``--residual-preload -1pi``, ``--dt -1e-3``) as a value, not an option, so
+    that the value's own check names it (Python 3.11's argparse takes only plain decimals such as -1.5 for
+    negative numbers; 3.13's rule is this one)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
 
     def error(self, message: str):  # type: ignore[override]
         self.print_usage(sys.stderr)

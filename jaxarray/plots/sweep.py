@@ -181,7 +181,8 @@ def plot_response_surfaces(result: SweepResult, out_dir: str | os.PathLike,
 
 
 def _figure_series(result: SweepResult, stiffness: float) -> Figure:
-    """Contact-force peaks [N], lock torques [N m] and CCL torque [N m] vs time [s] at one K, one colour per θ_r."""
+    """Contact-force peaks [N], lock torques [N m] and CCL torque [N m] vs time [s] at one K, one colour per θ_r
+    (no CCL panel for a chain without a cable loop: one panel)."""
     from matplotlib import colormaps
     from matplotlib.lines import Line2D
 
@@ -193,11 +194,13 @@ def _figure_series(result: SweepResult, stiffness: float) -> Figure:
     status = np.asarray(result.status).astype(int)
     colours = colormaps["viridis"](np.linspace(0.0, 0.9, len(idx)))
 
-    fig = new_figure((9.0, 10.0))
-    ax_f, ax_lk, ax_c = fig.subplots(3, 1, sharex=True)
     force = np.asarray(s["contact_force_peak"], float)
     lock = np.asarray(s["lock_torque"], float)
     ccl = np.asarray(s["ccl_torque"], float)
+    loops = ccl.shape[-1]
+    fig = new_figure((9.0, 10.0 if loops else 7.0))
+    axes = fig.subplots(3 if loops else 2, 1, sharex=True)
+    ax_f, ax_lk = axes[:2]
     handles = []
     for c, i in zip(colours, idx, strict=True):
         th = float(result.designs["residual_preload"][i]) / math.pi
@@ -207,8 +210,8 @@ def _figure_series(result: SweepResult, stiffness: float) -> Figure:
             ax_f.plot(t, force[i, :, k], color=c, lw=1.0, ls=LINESTYLES[k % 4])
         for h in range(lock.shape[-1]):
             ax_lk.plot(t, lock[i, :, h], color=c, lw=1.0, ls=LINESTYLES[h % 4])
-        for m in range(ccl.shape[-1]):
-            ax_c.plot(t, ccl[i, :, m], color=c, lw=1.0, ls=LINESTYLES[m % 4])
+        for m in range(loops):
+            axes[2].plot(t, ccl[i, :, m], color=c, lw=1.0, ls=LINESTYLES[m % 4])
         handles.append(Line2D([], [], color=c, lw=1.5, label=label))
 
     def keys(ax, what: str, n: int) -> None:
@@ -218,18 +221,19 @@ def _figure_series(result: SweepResult, stiffness: float) -> Figure:
 
     keys(ax_f, "joint", force.shape[-1])
     keys(ax_lk, "hinge", lock.shape[-1])
-    keys(ax_c, "loop", ccl.shape[-1])
     ax_f.set_ylabel("contact force peak [N]")
     ax_f.set_title("normal contact force at each joint (peak per output interval)")
     ax_lk.set_ylabel("lock torque [N·m]")
     ax_lk.set_title("latch (lock) torque of each hinge")
-    ax_c.set_ylabel("CCL torque [N·m]")
-    ax_c.set_title("closed cable loop torque")
-    ax_c.set_xlabel(TIME_LABEL)
-    for ax in (ax_f, ax_lk, ax_c):
+    if loops:
+        keys(axes[2], "loop", loops)
+        axes[2].set_ylabel("CCL torque [N·m]")
+        axes[2].set_title("closed cable loop torque")
+    axes[-1].set_xlabel(TIME_LABEL)
+    for ax in axes:
         ax.grid(True, alpha=0.3)
     if t.size:
-        ax_c.set_xlim(t[0], t[-1])
+        axes[-1].set_xlim(t[0], t[-1])
     if handles:
         fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4), fontsize="small",
                    title="residual preload")
