@@ -313,3 +313,39 @@ def test_sweep_summary_warns_of_designs_whose_energy_rose(capsys):
     assert "warning" not in summary([0, 0, 0])
     line = next(x for x in summary([0, ENERGY_ROSE, ENERGY_ROSE | 4]).splitlines() if "warning" in x)
     assert "in 2 design(s)" in line and line.endswith(": 1, 2") and "smaller --dt" in line
+
+
+@pytest.fixture
+def jax_cache_settings():
+    """JAX's compilation-cache settings, restored after the test (the suite's own cache stays in use)."""
+    import jax
+
+    names = ("jax_compilation_cache_dir", "jax_enable_compilation_cache", "jax_compilation_cache_max_size",
+             "jax_persistent_cache_min_compile_time_secs")
+    saved = {n: getattr(jax.config, n) for n in names}
+    yield jax.config
+    for n, v in saved.items():
+        jax.config.update(n, v)
+
+
+def test_compile_cache_option_of_every_compiling_command(jax_cache_settings, tmp_path, monkeypatch, capsys):
+    from jaxarray.cli._options import COMPILE_CACHE_BYTES, use_compile_cache
+
+    config = jax_cache_settings
+    for command in ("simulate", "sensitivity", "sweep", "optimize", "robust", "reproduce"):
+        code, out, _ = _run(capsys, [command, "--help"])
+        assert code == 0 and "--compile-cache DIR" in out, command
+    suite = config.jax_compilation_cache_dir
+    use_compile_cache(None)                       # one already set (here: the suite's) is kept
+    assert config.jax_compilation_cache_dir == suite and config.jax_enable_compilation_cache
+    use_compile_cache(str(tmp_path / "mine"))     # an explicit folder wins, bounded in size
+    assert config.jax_compilation_cache_dir == str(tmp_path / "mine")
+    assert config.jax_compilation_cache_max_size == COMPILE_CACHE_BYTES
+    use_compile_cache("off")
+    assert not config.jax_enable_compilation_cache
+    config.update("jax_enable_compilation_cache", True)
+    config.update("jax_compilation_cache_dir", None)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    use_compile_cache(None)                       # none set: the user's cache folder
+    assert config.jax_compilation_cache_dir == str(tmp_path / "xdg" / "jaxarray" / "xla")
+    assert config.jax_persistent_cache_min_compile_time_secs == 1.0

@@ -26,6 +26,7 @@ from ._options import (
     one_line,
     parse_angle,
     parse_set,
+    use_compile_cache,
 )
 
 __all__ = ["main", "build_parser", "parse_angle", "parse_set", "PARAM_UNITS", "check_work", "check_writable",
@@ -95,6 +96,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     warnings.formatwarning = _one_line_warning
+    if hasattr(args, "compile_cache"):  # the commands that compile (before their first compile)
+        use_compile_cache(args.compile_cache)
     try:
         if args.command == "simulate":
             return simulation.run(args, simulate)

@@ -20,8 +20,8 @@ from ..params_file import load_params
 
 __all__ = ["PARAM_UNITS", "MAX_DESIGN_STEPS", "MAX_OUTPUT_BYTES", "parse_angle", "parse_set", "number", "preload",
            "value_range", "grid_shape", "name_list", "count", "host_port", "add_model_options", "add_params_options",
-           "add_allow_large", "base_params", "model_config", "check_work", "check_writable", "expected_errors",
-           "one_line", "user_input"]
+           "add_allow_large", "add_compile_cache", "use_compile_cache", "base_params", "model_config", "check_work",
+           "check_writable", "expected_errors", "one_line", "user_input"]
 
 _DEFAULT_CONFIG = Config()
 
@@ -342,6 +342,40 @@ def add_allow_large(p: argparse.ArgumentParser) -> None:
     p.add_argument("--allow-large", action="store_true",
                    help=f"run even beyond {MAX_DESIGN_STEPS:.0e} design-steps or {MAX_OUTPUT_BYTES // 2**30} GiB of "
                         "outputs (refused otherwise, with the estimate)")
+
+
+#: Largest size of the compilation cache a command turns on itself [bytes]; JAX then evicts the least recently
+#: used programs (a compiled flexible batch program takes ~0.2-2 MB).
+COMPILE_CACHE_BYTES = 2**30
+
+
+def add_compile_cache(p: argparse.ArgumentParser) -> None:
+    """``--compile-cache DIR|off``: JAX's persistent compilation cache (:func:`use_compile_cache`)."""
+    p.add_argument("--compile-cache", default=None, metavar="DIR",
+                   help="JAX persistent compilation cache, so that a later run of the same configuration skips the "
+                        "compile (default: $XDG_CACHE_HOME/jaxarray/xla or ~/.cache/jaxarray/xla, at most 1 GiB, "
+                        "least recently used programs evicted; 'off' disables it; without the option a cache already "
+                        "set, e.g. by JAX_COMPILATION_CACHE_DIR, is kept)")
+
+
+def use_compile_cache(choice: str | None) -> None:
+    """JAX's persistent compilation cache for this process, before its first compile: in folder ``choice``;
+    "off": none; None: the one already set (JAX_COMPILATION_CACHE_DIR or ``jax.config``), else the default
+    folder of :func:`add_compile_cache`. Programs that compiled in at least 1 s are stored."""
+    import jax
+
+    if choice == "off":
+        jax.config.update("jax_enable_compilation_cache", False)
+        return
+    if choice is None:
+        if jax.config.jax_compilation_cache_dir:
+            return
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        choice = str(root / "jaxarray" / "xla")
+    jax.config.update("jax_compilation_cache_dir", choice)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    if jax.config.jax_compilation_cache_max_size < 0:
+        jax.config.update("jax_compilation_cache_max_size", COMPILE_CACHE_BYTES)
 
 
 def base_params(args: argparse.Namespace) -> Params:

@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 
 from ..params import InvalidParameterError
-from ._options import check_writable, count, name_list, number, user_input, value_range
+from ._options import add_compile_cache, check_writable, count, name_list, number, user_input, value_range
 
 
 def _numbers(name: str) -> Callable[[str], tuple[float, ...]]:
@@ -82,6 +82,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                          "distance to its optimum (seed Table 4)")
     op.add_argument("--format", default="png", metavar="EXT", help="figure format (default: %(default)s)")
     op.add_argument("--quiet", action="store_true", help="no progress bar or stage messages")
+    add_compile_cache(op)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,7 +9,17 @@ import time
 from typing import Any
 
 from ..params import validate_params
-from ._options import add_params_options, base_params, check_writable, count, grid_shape, number, parse_set, user_input
+from ._options import (
+    add_compile_cache,
+    add_params_options,
+    base_params,
+    check_writable,
+    count,
+    grid_shape,
+    number,
+    parse_set,
+    user_input,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -44,25 +54,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                          "--quick)")
     rp.add_argument("--seed", type=count("--seed", 0), default=None, help="PRNG seed of ASA and NSGA-II (default: 0)")
     add_params_options(rp)
-    rp.add_argument("--compile-cache", default=None, metavar="DIR",
-                    help="JAX persistent compilation cache, reused across runs (default: "
-                         "$XDG_CACHE_HOME/jaxarray/xla or ~/.cache/jaxarray/xla; 'off' disables)")
+    add_compile_cache(rp)
     rp.add_argument("--quiet", action="store_true", help="no progress bars or stage lines")
-
-
-def _compile_cache(choice: str | None) -> None:
-    import os
-    from pathlib import Path
-
-    import jax
-
-    if choice == "off" or jax.config.jax_compilation_cache_dir:
-        return
-    if choice is None:
-        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-        choice = str(root / "jaxarray" / "xla")
-    jax.config.update("jax_compilation_cache_dir", choice)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,7 +79,6 @@ def run(args: argparse.Namespace) -> int:
             changes["optimization"] = dataclasses.replace(base.optimization, seed=int(args.seed))
         settings = dataclasses.replace(base, **changes) if changes else base
         check_writable(args.out, "--out", folder=True)
-    _compile_cache(args.compile_cache)
     from tqdm.auto import tqdm
 
     log = None if args.quiet else (lambda line: tqdm.write(f"jaxarray reproduce: {line}", file=sys.stderr))

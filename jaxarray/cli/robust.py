@@ -8,7 +8,16 @@ import sys
 
 from ..config import Config
 from ..design import LATCH_RANGE
-from ._options import add_allow_large, check_work, check_writable, count, number, user_input, value_range
+from ._options import (
+    add_allow_large,
+    add_compile_cache,
+    check_work,
+    check_writable,
+    count,
+    number,
+    user_input,
+    value_range,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -56,6 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     help="designs per compiled call (default 25 per device)")
     rb.add_argument("--quiet", action="store_true", help="no progress bar or stage messages")
     add_allow_large(rb)
+    add_compile_cache(rb)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,7 +7,17 @@ import json
 import math
 
 from ..params import Design, validate_design
-from ._options import add_model_options, base_params, model_config, name_list, number, parse_set, preload, user_input
+from ._options import (
+    add_compile_cache,
+    add_model_options,
+    base_params,
+    model_config,
+    name_list,
+    number,
+    parse_set,
+    preload,
+    user_input,
+)
 
 _DEFAULT_DESIGN = Design()
 
@@ -38,6 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="autodiff mode; reverse needs a fixed Newton count (default: auto)")
     sen.add_argument("--json", action="store_true",
                      help="print one JSON object: index name -> {parameter name -> derivative} (null: undefined)")
+    add_compile_cache(sen)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from ..params import Design, validate_design, validate_params
 from ..results import jsonable, run_meta, save_run
 from ._options import (
     add_allow_large,
+    add_compile_cache,
     add_model_options,
     base_params,
     check_work,
@@ -64,6 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="also plot the run to this file (format from the extension: png, pdf, svg...)")
     sim.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     add_allow_large(sim)
+    add_compile_cache(sim)
 
 
 def run(args: argparse.Namespace, simulate: Callable[..., Any]) -> int:

@@ -13,6 +13,7 @@ from ..design import PRELOAD_RANGE, STIFFNESS_RANGE
 from ._options import (
     PARAM_UNITS,
     add_allow_large,
+    add_compile_cache,
     add_model_options,
     base_params,
     check_work,
@@ -97,6 +98,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                       help="take what is not given from the cluster environment jax.distributed detects "
                            "(SLURM, Open MPI, ...), e.g. `srun jaxarray sweep --distributed ...`; never implied, so "
                            "an ordinary run inside an allocation stays one process")
+    add_compile_cache(sw)
 
 
 def run(args: argparse.Namespace) -> int:
