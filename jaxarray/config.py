@@ -8,11 +8,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import warnings
 from typing import Literal
 
 from .params import InvalidParameterError
 
-__all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS"]
+__all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS", "IDEAL_JOINT_RHO_INF_MAX"]
 
 
 #: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
@@ -72,6 +73,16 @@ def _check_multiple(name: str, value: float, unit_name: str, unit: float) -> Non
                                 f"({q:.6g}); nearest valid: {fix}")
 
 
+#: Largest rho_inf for which ideal-joint reactions are trusted: the algorithmic Lagrange multipliers of the
+#: index-3 constraints lose their numerical damping as rho_inf -> 1 (the convergence analysis of generalized-alpha
+#: for constrained systems, Arnold & Bruls 2007, assumes rho_inf < 1) and grow from round-off. Measured
+#: (benchmarks/rho_inf_reactions.py, default design, 4 s): F_max within 0.03 % of rho_inf = 0.8's at 0.9 and 0.95;
+#: a spurious 1.4 kN spike at 0.99 (rigid, dt 2.5e-5 s); at 1 the reaction grows to 31 kN (rigid, 1e-4 s), 9 MN
+#: (rigid, 2.5e-5 s) and 1.8 kN (flexible, 1e-5 s; F_max 86.8 N below), the latch times unchanged. Config warns
+#: above it.
+IDEAL_JOINT_RHO_INF_MAX = 0.95
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
     """How to simulate (hashable, so it is a static argument of ``jax.jit``).
@@ -91,7 +102,8 @@ class Config:
     changes only how fast Newton converges, not what it converges to. Values that are not whole
     multiples (to 1e-9) are refused with the nearest valid ones, so the outputs are sampled where
     their times say.
-    rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping).
+    rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping; with ideal joints
+    above :data:`IDEAL_JOINT_RHO_INF_MAX` the joint reactions are not trusted and Config warns).
     newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
     most a step may take while its last correction stays above newton_stop_tol.
     newton_stop_tol: a step stops iterating once its last correction of every coordinate is at most
@@ -174,6 +186,11 @@ class Config:
             )
         if not (0.0 <= self.rho_inf <= 1.0):
             raise InvalidParameterError(f"rho_inf = {self.rho_inf!r} must be in [0, 1]")
+        if self.joints == "ideal" and self.rho_inf > IDEAL_JOINT_RHO_INF_MAX:
+            warnings.warn(
+                f"rho_inf = {self.rho_inf!r} with ideal joints: above {IDEAL_JOINT_RHO_INF_MAX} the joint reactions "
+                "(contact_force, F_max) are not damped and grow from round-off (rho_inf = 1: 31 kN at 4 s against "
+                "211 N; benchmarks/results/rho_inf_reactions.json); the motion is unaffected", stacklevel=3)
         if self.dt > self.output_interval:
             raise InvalidParameterError(
                 f"dt = {self.dt!r} must not exceed output_interval = {self.output_interval!r}"

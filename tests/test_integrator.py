@@ -1,5 +1,6 @@
 """Generalized-alpha: convergence order against diffrax, energy conservation, failure flags."""
 
+import contextlib
 import math
 
 import equinox as eqx
@@ -229,3 +230,23 @@ def test_default_newton_stopping_rule_matches_a_converged_reference():
     assert abs(float(c_ind.max_contact_force) / float(ref_ind.max_contact_force) - 1) < 1e-5
     assert abs(float(c_ind.max_lock_torque) / float(ref_ind.max_lock_torque) - 1) < 2e-7
     assert 1.0 <= float(c.newton_iterations) < float(r.newton_iterations)
+
+
+@pytest.mark.slow  # ~20 s: three rigid ideal-joint runs of 4 s
+def test_undamped_integrator_lets_ideal_joint_reactions_grow_while_the_motion_holds():
+    """Why Config warns above IDEAL_JOINT_RHO_INF_MAX: at rho_inf = 1 the algorithmic multipliers have no numerical
+    damping and the joint reactions grow from round-off (measured, dt 1e-4 s, 4 s: 31.3 kN at the end against 2.14 N
+    at 0.8, F_max 31.3 kN against 210.6 N), while the latch time is the same; at 0.95 F_max is 0.8's to 2e-5."""
+    config = ja.Config(system="rigid", joints="ideal", t_end=4.0, dt=1e-4)
+    params, design = ja.Params(), ja.Design()
+    runs = {}
+    for rho in (0.8, 0.95, 1.0):
+        with pytest.warns(UserWarning) if rho > 0.95 else contextlib.nullcontext():
+            c = config.replace(rho_inf=rho)
+        r = ja.simulate(params, design, c)
+        runs[rho] = (ja.compute_indices(r, params, c), float(np.max(r.contact_force_peak[-1])))
+    (base, end_base), (near, _), (undamped, end_undamped) = runs[0.8], runs[0.95], runs[1.0]
+    assert float(near.max_contact_force) == pytest.approx(float(base.max_contact_force), rel=1e-4)  # 1.9e-5 measured
+    assert end_undamped > 1e3 * end_base and float(undamped.max_contact_force) > 10 * float(base.max_contact_force)
+    for ind in (near, undamped):
+        assert abs(float(ind.latch_time - base.latch_time)) <= config.dt

@@ -240,6 +240,22 @@ def test_config_takes_numpy_scalars_as_numbers_and_refuses_other_types():
             ja.Config(**{field: value})
 
 
+def test_ideal_joints_with_an_undamped_integrator_warn_that_their_reactions_grow():
+    """rho_inf above IDEAL_JOINT_RHO_INF_MAX with ideal joints: a warning naming the value (the reactions' growth
+    itself: test_integrator's slow test and benchmarks/rho_inf_reactions.py); clearance joints (no joint
+    multipliers) and rho_inf up to the limit run silently."""
+    from jaxarray.config import IDEAL_JOINT_RHO_INF_MAX
+
+    with pytest.warns(UserWarning, match=r"rho_inf = 1.0 with ideal joints: above 0.95 the joint reactions"):
+        ja.Config(joints="ideal", rho_inf=1.0)
+    with pytest.warns(UserWarning, match="rho_inf = 0.99"):
+        ja.Config(rho_inf=0.99).replace(joints="ideal", system="rigid")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ja.Config(joints="clearance", rho_inf=1.0)
+        ja.Config(joints="ideal", rho_inf=IDEAL_JOINT_RHO_INF_MAX)
+
+
 def test_a_stored_results_file_holds_no_code(stored):
     with np.load(stored[0] / "results.npz", allow_pickle=False) as data:
         assert all(data[k].dtype != object for k in data.files)
