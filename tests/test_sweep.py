@@ -338,10 +338,13 @@ def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep,
     out = tmp_path / "sigint"
     # A shell starting the suite in the background ignores SIGINT, and children inherit that; a user's
     # terminal delivers it, so the child restores Python's handler first.
+    # At most 2 usable cores, so that the default device count (one per core) leaves several chunks to interrupt.
     args = [sys.executable, "-c", "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "import os; hasattr(os, 'sched_setaffinity') and "
+            "os.sched_setaffinity(0, sorted(os.sched_getaffinity(0))[:2]); "
             "import sys, jax; jax.config.update('jax_compilation_cache_dir', sys.argv[1]); "
             "jax.config.update('jax_persistent_cache_min_compile_time_secs', 1.0); from jaxarray.cli import main; "
-            "sys.exit(main(sys.argv[2:]))", _cache_dir(), "sweep", "--system", "rigid", *CLI_CASE,
+            "del sys.argv[1]; sys.exit(main())", _cache_dir(), "sweep", "--system", "rigid", *CLI_CASE,
             "--chunk-size", "1", "--out", str(out)]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
@@ -353,8 +356,31 @@ def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep,
     assert "interrupted" in err and "--resume" in err
     stored = sorted(p.name for p in (out / "chunks").iterdir() if p.suffix == ".npz")
     assert 1 <= len(stored) < 4 and not (out / "results.npz").exists()
+    # one CPU device per usable core by default: --chunk-size 1 rounded up to the device count
+    cores = min(2, len(os.sched_getaffinity(0))) if hasattr(os, "sched_getaffinity") else 1
+    assert json.loads((out / "sweep.json").read_text())["chunk_size"] == cores
     assert main(["sweep", "--system", "rigid", *CLI_CASE, "--chunk-size", "1", "--out", str(out), "--resume"]) == 0
     _assert_indices(load_sweep(out).indices, rigid_sweep[1].indices, "clearance", spread=spread("rigid"))
+
+
+def test_default_cpu_devices_one_per_core_unless_forced_or_resumed_on_another_chunk(tmp_path, monkeypatch):
+    import argparse
+
+    from jaxarray.cli.sweep import default_cpu_devices
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3}, raising=False)
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+    new = argparse.Namespace(out=str(tmp_path / "new"), resume=False)
+    assert default_cpu_devices(new) == 4
+    for chunk, devices in ((6, 3), (25, 1), (8, 4), (0, 4)):  # resumed: the most up to 4 that divide the chunk
+        folder = tmp_path / f"chunk{chunk}"
+        folder.mkdir()
+        (folder / "sweep.json").write_text(json.dumps({"chunk_size": chunk}))
+        assert default_cpu_devices(argparse.Namespace(out=str(folder), resume=True)) == devices, chunk
+    (tmp_path / "chunk6" / "sweep.json").write_text("{not json")  # damaged: the sweep itself reports it
+    assert default_cpu_devices(argparse.Namespace(out=str(tmp_path / "chunk6"), resume=True)) == 4
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=3")  # forced: JAX's count stands
+    assert default_cpu_devices(new) == 1
 
 
 def test_importing_jaxarray_starts_no_jax_backend():

@@ -95,6 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    args.own_process = argv is None  # this process's own command line (not a Python caller): it may split the CPU
     warnings.formatwarning = _one_line_warning
     if hasattr(args, "compile_cache"):  # the commands that compile (before their first compile)
         use_compile_cache(args.compile_cache)

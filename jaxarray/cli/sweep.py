@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import math
+import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -75,11 +79,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help="keep only the indices")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.add_argument("--cpu-devices", type=count("--cpu-devices"), metavar="N",
-                    help="split this machine's CPU into N JAX devices and shard every chunk over them (e.g. the "
-                         "number of cores: the flexible 5x5 sweep takes ~57 s on 2 devices of a 2-core machine "
-                         "against ~109 s on one; README, Performance); a sweep resumed with --resume needs a device "
-                         "count that divides its stored chunk size. Default: the devices JAX starts with (one "
-                         "CPU device unless XLA_FLAGS=--xla_force_host_platform_device_count=N)")
+                    help="split this machine's CPU into N JAX devices and shard every chunk over them (the flexible "
+                         "5x5 sweep takes ~57 s on 2 devices of a 2-core machine against ~109 s on one; README, "
+                         "Performance); a sweep resumed with --resume needs a device count that divides its stored "
+                         "chunk size. Default: one per usable core for a one-process run of the command (for "
+                         "--resume, the most up to that which divide the stored chunk size), unless "
+                         "XLA_FLAGS=--xla_force_host_platform_device_count=N sets them (main() called from Python: "
+                         "the devices JAX has); 1: one device")
     add_allow_large(sw)
     dist = sw.add_argument_group(
         "several processes (jax.distributed)",
@@ -134,9 +140,13 @@ def run(args: argparse.Namespace) -> int:
         if not multi:
             check_writable(args.out, "--out", folder=True)
     from ..multihost import initialize, is_process_zero, on_process_zero, split_cpu
+    from ..params import InvalidParameterError
 
     if args.cpu_devices is not None:
         split_cpu(args.cpu_devices)
+    elif not multi and getattr(args, "own_process", False) and (n := default_cpu_devices(args)) > 1:
+        with contextlib.suppress(InvalidParameterError):  # JAX already started its backend: keep its devices
+            split_cpu(n)
     if multi:  # before any JAX computation: nothing above starts a backend
         initialize(args.coordinator, args.num_processes, args.process_id, detect=args.distributed)
         on_process_zero(lambda: check_writable(args.out, "--out", folder=True))  # only process 0 writes
@@ -163,6 +173,23 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def default_cpu_devices(args: argparse.Namespace) -> int:
+    """CPU devices of a one-process sweep without --cpu-devices: one per usable core, or 1 when XLA_FLAGS forces a
+    count; resuming, the largest count up to that which divides the chunk size stored in ``--out`` (a sweep started
+    on another device count; an unreadable manifest is left to the sweep to report)."""
+    if "--xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    manifest = Path(args.out) / "sweep.json"
+    if args.resume and manifest.is_file():
+        try:
+            chunk = int(json.loads(manifest.read_text())["chunk_size"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return cores
+        return max(d for d in range(1, cores + 1) if chunk % d == 0) if chunk >= 1 else cores
+    return cores
+
+
 def _check_processes(args: argparse.Namespace) -> bool:
     """Whether this is one of several processes; refuses an incomplete or inconsistent set of the options."""
     given = {"--coordinator": args.coordinator, "--num-processes": args.num_processes,
@@ -177,6 +204,11 @@ def _check_processes(args: argparse.Namespace) -> bool:
     return args.distributed or not missing
 
 
+def _devices(result) -> str:
+    nd, npr = result.meta.get("n_devices", 1), result.meta.get("n_processes", 1)
+    return f"{nd} device{'s' if nd != 1 else ''}" + (f" in {npr} processes" if npr > 1 else "")
+
+
 def _print_summary(result, args: argparse.Namespace, vary, wall: float) -> None:
     from ..indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE, INDEX_NAMES, INDEX_UNITS
 
@@ -184,7 +216,7 @@ def _print_summary(result, args: argparse.Namespace, vary, wall: float) -> None:
     failed = int(result.failed.sum())
     print(f"jaxarray sweep: {result.config.system} panels, {result.config.joints} joints, {n} designs "
           f"({'x'.join(map(str, args.grid))} grid" + (f" x {len(vary[1])} values of {vary[0]}" if vary else "")
-          + f"), t_end = {result.config.t_end:g} s; wall time {wall:.1f} s (incl. any compile)")
+          + f"), t_end = {result.config.t_end:g} s, {_devices(result)}; wall time {wall:.1f} s (incl. any compile)")
     for name in INDEX_NAMES:
         v = result.indices[name]
         ok = np.isfinite(v)
