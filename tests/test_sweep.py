@@ -364,23 +364,21 @@ def test_ctrl_c_stops_the_cli_cleanly_and_resume_finishes(tmp_path, rigid_sweep,
 
 
 def test_default_cpu_devices_one_per_core_unless_forced_or_resumed_on_another_chunk(tmp_path, monkeypatch):
-    import argparse
-
-    from jaxarray.cli.sweep import default_cpu_devices
+    from jaxarray.cli._options import default_cpu_devices
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3}, raising=False)
     monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
-    new = argparse.Namespace(out=str(tmp_path / "new"), resume=False)
-    assert default_cpu_devices(new) == 4
-    for chunk, devices in ((6, 3), (25, 1), (8, 4), (0, 4)):  # resumed: the most up to 4 that divide the chunk
-        folder = tmp_path / f"chunk{chunk}"
-        folder.mkdir()
-        (folder / "sweep.json").write_text(json.dumps({"chunk_size": chunk}))
-        assert default_cpu_devices(argparse.Namespace(out=str(folder), resume=True)) == devices, chunk
-    (tmp_path / "chunk6" / "sweep.json").write_text("{not json")  # damaged: the sweep itself reports it
-    assert default_cpu_devices(argparse.Namespace(out=str(tmp_path / "chunk6"), resume=True)) == 4
+    assert default_cpu_devices(tmp_path / "new") == 4
+    for chunks, devices in (((6,), 3), ((25,), 1), ((8,), 4), ((0,), 4), ((8, 6), 2)):  # stored sweeps under out:
+        out = tmp_path / "x".join(map(str, chunks))                           # the most up to 4 dividing each chunk
+        for k, chunk in enumerate(chunks):
+            (out / f"sweep{k}").mkdir(parents=True)
+            (out / f"sweep{k}" / "sweep.json").write_text(json.dumps({"chunk_size": chunk}))
+        assert default_cpu_devices(out) == devices, chunks
+    (tmp_path / "6" / "sweep0" / "sweep.json").write_text("{not json")  # damaged: left to the sweep to report
+    assert default_cpu_devices(tmp_path / "6") == 4
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=3")  # forced: JAX's count stands
-    assert default_cpu_devices(new) == 1
+    assert default_cpu_devices(tmp_path / "new") == 1
 
 
 def test_importing_jaxarray_starts_no_jax_backend():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import json
 import math
 import os
 import re
@@ -20,7 +21,8 @@ from ..params_file import load_params
 
 __all__ = ["PARAM_UNITS", "MAX_DESIGN_STEPS", "MAX_OUTPUT_BYTES", "parse_angle", "parse_set", "number", "preload",
            "value_range", "grid_shape", "name_list", "count", "host_port", "add_model_options", "add_params_options",
-           "add_allow_large", "add_compile_cache", "use_compile_cache", "base_params", "model_config", "check_work",
+           "add_allow_large", "add_compile_cache", "use_compile_cache", "add_cpu_devices", "default_cpu_devices",
+           "use_cpu_devices", "base_params", "model_config", "check_work",
            "check_writable", "expected_errors", "one_line", "user_input"]
 
 _DEFAULT_CONFIG = Config()
@@ -376,6 +378,47 @@ def use_compile_cache(choice: str | None) -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     if jax.config.jax_compilation_cache_max_size < 0:
         jax.config.update("jax_compilation_cache_max_size", COMPILE_CACHE_BYTES)
+
+
+def add_cpu_devices(p: argparse.ArgumentParser, example: str) -> None:
+    """``--cpu-devices N`` (:func:`use_cpu_devices`)."""
+    p.add_argument("--cpu-devices", type=count("--cpu-devices"), metavar="N",
+                   help="split this machine's CPU into N JAX devices and shard every sweep chunk over them "
+                        f"({example}; README, Performance); resuming stored sweeps needs a count that divides their "
+                        "chunk size. "
+                        "Default: one per usable core when this is the process's own command (several processes of "
+                        "one sweep, or main() called from Python: the devices JAX has), the most up to that which "
+                        "divide the chunk size of every sweep already stored in --out, unless "
+                        "XLA_FLAGS=--xla_force_host_platform_device_count=N sets them; 1: one device")
+
+
+def default_cpu_devices(out: str | os.PathLike) -> int:
+    """CPU devices when ``--cpu-devices`` is not given: one per usable core, or 1 when XLA_FLAGS forces a count;
+    at most the largest count that divides the chunk size of every sweep stored under ``out`` (its ``sweep.json``
+    manifests: sweeps started on another device count resume; unreadable ones are left to the run to report)."""
+    if "--xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    chunks = []
+    for manifest in Path(out).rglob("sweep.json") if Path(out).is_dir() else ():
+        try:
+            chunks.append(int(json.loads(manifest.read_text())["chunk_size"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    return max(d for d in range(1, cores + 1) if all(c % d == 0 for c in chunks if c >= 1))
+
+
+def use_cpu_devices(args: argparse.Namespace) -> None:
+    """Before any JAX computation: ``args.cpu_devices`` CPU devices (refused when JAX runs with others), or
+    when not given and the command is its process's own (``args.own_process``), :func:`default_cpu_devices`
+    of ``args.out`` (kept as they are when JAX has already started)."""
+    from ..multihost import split_cpu
+
+    if args.cpu_devices is not None:
+        split_cpu(args.cpu_devices)
+    elif getattr(args, "own_process", False) and (n := default_cpu_devices(args.out)) > 1:
+        with contextlib.suppress(InvalidParameterError):  # JAX already started its backend: keep its devices
+            split_cpu(n)
 
 
 def base_params(args: argparse.Namespace) -> Params:

@@ -11,6 +11,7 @@ from typing import Any
 from ..params import validate_params
 from ._options import (
     add_compile_cache,
+    add_cpu_devices,
     add_params_options,
     base_params,
     check_writable,
@@ -18,6 +19,7 @@ from ._options import (
     grid_shape,
     number,
     parse_set,
+    use_cpu_devices,
     user_input,
 )
 
@@ -55,11 +57,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rp.add_argument("--seed", type=count("--seed", 0), default=None, help="PRNG seed of ASA and NSGA-II (default: 0)")
     add_params_options(rp)
     add_compile_cache(rp)
+    add_cpu_devices(rp, "the study's sweeps run ~1.7x faster on 2 devices of a 2-core machine")
     rp.add_argument("--quiet", action="store_true", help="no progress bars or stage lines")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``jaxarray reproduce``; returns the exit code."""
+    use_cpu_devices(args)  # before the study's imports: evosax starts JAX's backend
     from ..study import Study, StudySettings
 
     with user_input():

@@ -3,13 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
 import math
-import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +14,7 @@ from ._options import (
     PARAM_UNITS,
     add_allow_large,
     add_compile_cache,
+    add_cpu_devices,
     add_model_options,
     base_params,
     check_work,
@@ -28,6 +25,7 @@ from ._options import (
     model_config,
     parse_set,
     parse_value,
+    use_cpu_devices,
     user_input,
     value_range,
 )
@@ -78,14 +76,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     series.add_argument("--no-series", dest="series", action="store_const", const=False,
                         help="keep only the indices")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
-    sw.add_argument("--cpu-devices", type=count("--cpu-devices"), metavar="N",
-                    help="split this machine's CPU into N JAX devices and shard every chunk over them (the flexible "
-                         "5x5 sweep takes ~57 s on 2 devices of a 2-core machine against ~109 s on one; README, "
-                         "Performance); a sweep resumed with --resume needs a device count that divides its stored "
-                         "chunk size. Default: one per usable core for a one-process run of the command (for "
-                         "--resume, the most up to that which divide the stored chunk size), unless "
-                         "XLA_FLAGS=--xla_force_host_platform_device_count=N sets them (main() called from Python: "
-                         "the devices JAX has); 1: one device")
+    add_cpu_devices(sw, "the flexible 5x5 sweep takes ~79 s on 2 devices of a 2-core machine against ~135 s on one")
     add_allow_large(sw)
     dist = sw.add_argument_group(
         "several processes (jax.distributed)",
@@ -139,14 +130,10 @@ def run(args: argparse.Namespace) -> int:
         multi = _check_processes(args)
         if not multi:
             check_writable(args.out, "--out", folder=True)
-    from ..multihost import initialize, is_process_zero, on_process_zero, split_cpu
-    from ..params import InvalidParameterError
+    from ..multihost import initialize, is_process_zero, on_process_zero
 
-    if args.cpu_devices is not None:
-        split_cpu(args.cpu_devices)
-    elif not multi and getattr(args, "own_process", False) and (n := default_cpu_devices(args)) > 1:
-        with contextlib.suppress(InvalidParameterError):  # JAX already started its backend: keep its devices
-            split_cpu(n)
+    if args.cpu_devices is not None or not multi:  # several processes keep one device each unless told
+        use_cpu_devices(args)
     if multi:  # before any JAX computation: nothing above starts a backend
         initialize(args.coordinator, args.num_processes, args.process_id, detect=args.distributed)
         on_process_zero(lambda: check_writable(args.out, "--out", folder=True))  # only process 0 writes
@@ -171,23 +158,6 @@ def run(args: argparse.Namespace) -> int:
     if first:
         _print_summary(result, args, vary, wall)
     return 0
-
-
-def default_cpu_devices(args: argparse.Namespace) -> int:
-    """CPU devices of a one-process sweep without --cpu-devices: one per usable core, or 1 when XLA_FLAGS forces a
-    count; resuming, the largest count up to that which divides the chunk size stored in ``--out`` (a sweep started
-    on another device count; an unreadable manifest is left to the sweep to report)."""
-    if "--xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
-        return 1
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    manifest = Path(args.out) / "sweep.json"
-    if args.resume and manifest.is_file():
-        try:
-            chunk = int(json.loads(manifest.read_text())["chunk_size"])
-        except (OSError, ValueError, KeyError, TypeError):
-            return cores
-        return max(d for d in range(1, cores + 1) if chunk % d == 0) if chunk >= 1 else cores
-    return cores
 
 
 def _check_processes(args: argparse.Namespace) -> bool:
