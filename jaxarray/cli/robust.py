@@ -11,10 +11,12 @@ from ..design import LATCH_RANGE
 from ._options import (
     add_allow_large,
     add_compile_cache,
+    add_cpu_devices,
     check_work,
     check_writable,
     count,
     number,
+    use_cpu_devices,
     user_input,
     value_range,
 )
@@ -66,10 +68,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rb.add_argument("--quiet", action="store_true", help="no progress bar or stage messages")
     add_allow_large(rb)
     add_compile_cache(rb)
+    add_cpu_devices(rb, "its grid-times-samples sweeps scale as jaxarray sweep's do")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``jaxarray robust``; returns the exit code."""
+    use_cpu_devices(args)  # before the imports below, which start JAX's backend
     from ..uncertainty import RobustSettings, load_spec, run_robust
 
     with user_input():
