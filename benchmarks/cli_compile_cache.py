@@ -29,10 +29,11 @@ CASES = {
 }
 
 
-def _run(args: list[str], cache: str, out: Path | None) -> float:
+def _run(args: list[str], cache: str, outputs: Path | None, run: str) -> float:
+    """Wall time of one ``jaxarray`` process; a sweep writes to its own folder ``outputs/sweep_<run>``."""
     cmd = [sys.executable, "-m", "jaxarray.cli", *args, "--compile-cache", cache]
-    if out is not None:
-        cmd += ["--out", str(out)]
+    if outputs is not None:
+        cmd += ["--out", str(outputs / f"sweep_{run}")]
     start = time.perf_counter()
     subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start
@@ -45,12 +46,13 @@ def main() -> None:
     rows = []
     for name, cmd in CASES.items():
         with tempfile.TemporaryDirectory() as tmp:
-            folder = (lambda k: Path(tmp) / f"sweep_{k}") if cmd[0] == "sweep" else (lambda k: None)
+            outputs = Path(tmp) if cmd[0] == "sweep" else None  # a sweep needs --out
+            cache = str(Path(tmp) / "cache")
             before = cpu_jiffies()
-            off = _run(cmd, "off", folder("off"))
-            first = _run(cmd, str(Path(tmp) / "cache"), folder("first"))
-            second = _run(cmd, str(Path(tmp) / "cache"), folder("second"))
-            entries = sorted(p.stat().st_size for p in (Path(tmp) / "cache").glob("*-cache"))
+            off = _run(cmd, "off", outputs, "off")
+            first = _run(cmd, cache, outputs, "first")
+            second = _run(cmd, cache, outputs, "second")
+            entries = sorted(p.stat().st_size for p in Path(cache).glob("*-cache"))
             row = dict(case=name, command="jaxarray " + " ".join(cmd), wall_s_cache_off=round(off, 2),
                        wall_s_first=round(first, 2), wall_s_second=round(second, 2),
                        cache_entries=len(entries), cache_bytes=sum(entries),

@@ -23,11 +23,21 @@ import numpy as np
 
 from .params import InvalidParameterError
 
-__all__ = ["initialize", "split_cpu", "is_process_zero", "share", "on_process_zero", "gather_strings"]
+__all__ = ["initialize", "forced_cpu_devices", "split_cpu", "is_process_zero", "share", "on_process_zero",
+           "gather_strings"]
 
 #: Bounds of the blocks :func:`share` sends (a power of two in between; a few compiled shapes in all).
 _MIN_BLOCK = 1 << 10
 _MAX_BLOCK = 1 << 24
+
+
+def forced_cpu_devices() -> int | None:
+    """The CPU device count that XLA_FLAGS forces (``--xla_force_host_platform_device_count=N``), or None."""
+    import os
+    import re
+
+    forced = re.search(r"--xla_force_host_platform_device_count=(\d+)", os.environ.get("XLA_FLAGS", ""))
+    return int(forced.group(1)) if forced else None
 
 
 def split_cpu(count: int) -> None:
@@ -35,15 +45,12 @@ def split_cpu(count: int) -> None:
     the cores; call it before any JAX computation. Refused (InvalidParameterError) when ``count`` is not an
     integer >= 1, when XLA_FLAGS already sets ``--xla_force_host_platform_device_count`` to another count, or
     when JAX has already started its backends with another count (e.g. a second call in one process)."""
-    import os
-    import re
-
     if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
         raise InvalidParameterError(f"cpu devices = {count!r} must be an integer >= 1")
-    forced = re.search(r"--xla_force_host_platform_device_count=(\d+)", os.environ.get("XLA_FLAGS", ""))
-    if forced and int(forced.group(1)) != count:
+    forced = forced_cpu_devices()
+    if forced is not None and forced != count:
         raise InvalidParameterError(f"cpu devices = {count} but XLA_FLAGS sets "
-                                    f"--xla_force_host_platform_device_count={forced.group(1)}; give one of them")
+                                    f"--xla_force_host_platform_device_count={forced}; give one of them")
     try:
         jax.config.update("jax_num_cpu_devices", count)
     except RuntimeError:  # backends already started: fine if they have that many CPU devices

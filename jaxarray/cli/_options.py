@@ -396,7 +396,9 @@ def default_cpu_devices(out: str | os.PathLike) -> int:
     """CPU devices when ``--cpu-devices`` is not given: one per usable core, or 1 when XLA_FLAGS forces a count;
     at most the largest count that divides the chunk size of every sweep stored under ``out`` (its ``sweep.json``
     manifests: sweeps started on another device count resume; unreadable ones are left to the run to report)."""
-    if "--xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+    from ..multihost import forced_cpu_devices
+
+    if forced_cpu_devices() is not None:
         return 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     chunks = []
@@ -408,15 +410,15 @@ def default_cpu_devices(out: str | os.PathLike) -> int:
     return max(d for d in range(1, cores + 1) if all(c % d == 0 for c in chunks if c >= 1))
 
 
-def use_cpu_devices(args: argparse.Namespace) -> None:
+def use_cpu_devices(args: argparse.Namespace, default: bool = True) -> None:
     """Before any JAX computation: ``args.cpu_devices`` CPU devices (refused when JAX runs with others), or
-    when not given and the command is its process's own (``args.own_process``), :func:`default_cpu_devices`
-    of ``args.out`` (kept as they are when JAX has already started)."""
+    when not given, ``default`` allows it and the command is its process's own (``args.own_process``),
+    :func:`default_cpu_devices` of ``args.out`` (kept as they are when JAX has already started)."""
     from ..multihost import split_cpu
 
     if args.cpu_devices is not None:
         split_cpu(args.cpu_devices)
-    elif getattr(args, "own_process", False) and (n := default_cpu_devices(args.out)) > 1:
+    elif default and getattr(args, "own_process", False) and (n := default_cpu_devices(args.out)) > 1:
         with contextlib.suppress(InvalidParameterError):  # JAX already started its backend: keep its devices
             split_cpu(n)
 

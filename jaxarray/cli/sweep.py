@@ -132,8 +132,7 @@ def run(args: argparse.Namespace) -> int:
             check_writable(args.out, "--out", folder=True)
     from ..multihost import initialize, is_process_zero, on_process_zero
 
-    if args.cpu_devices is not None or not multi:  # several processes keep one device each unless told
-        use_cpu_devices(args)
+    use_cpu_devices(args, default=not multi)  # several processes keep one device each unless told
     if multi:  # before any JAX computation: nothing above starts a backend
         initialize(args.coordinator, args.num_processes, args.process_id, detect=args.distributed)
         on_process_zero(lambda: check_writable(args.out, "--out", folder=True))  # only process 0 writes
