@@ -57,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rp.add_argument("--seed", type=count("--seed", 0), default=None, help="PRNG seed of ASA and NSGA-II (default: 0)")
     add_params_options(rp)
     add_compile_cache(rp)
-    add_cpu_devices(rp, "the study's sweeps run ~1.7x faster on 2 devices of a 2-core machine")
+    add_cpu_devices(rp, "the quick preview's sweeps ran 1.3-1.6x faster on 2 devices of a 2-core machine")
     rp.add_argument("--quiet", action="store_true", help="no progress bars or stage lines")
 
 

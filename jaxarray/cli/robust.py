@@ -68,7 +68,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rb.add_argument("--quiet", action="store_true", help="no progress bar or stage messages")
     add_allow_large(rb)
     add_compile_cache(rb)
-    add_cpu_devices(rb, "its grid-times-samples sweeps scale as jaxarray sweep's do")
+    add_cpu_devices(rb, "its grid-times-samples sweeps are sharded as jaxarray sweep's are")
 
 
 def run(args: argparse.Namespace) -> int:
