@@ -56,6 +56,12 @@ def roundoff_spread(params, designs, config, chunk_size: int) -> dict[str, np.nd
     noise-aware reference for comparing results of different compiled programs (batched vs separate runs,
     other batch sizes or devices, another XLA code generator). ``chunk_size``: pass the one of the sweep being
     checked so that its compiled program is reused."""
+    return roundoff_reference(params, designs, config, chunk_size)[1]
+
+
+def roundoff_reference(params, designs, config, chunk_size: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """(indices of the unperturbed designs, their :func:`roundoff_spread`) from the same sweep: a reference run by
+    a program of its own (K-batched) with the spread to compare another program's run against."""
     from jaxarray import Design, sweep
 
     k = np.asarray(designs.stiffness, float)
@@ -63,7 +69,9 @@ def roundoff_spread(params, designs, config, chunk_size: int) -> dict[str, np.nd
     ks = (k[:, None] * (1.0 + np.asarray(ROUNDOFF_PERTURBATIONS))[None, :]).reshape(-1)
     thetas = np.repeat(np.asarray(designs.residual_preload, float), m)
     r = sweep(params, Design(stiffness=ks, residual_preload=thetas), config, chunk_size=chunk_size, progress=False)
-    return {name: np.ptp(np.asarray(v).reshape(len(k), m), axis=1) for name, v in r.indices.items()}
+    rows = {name: np.asarray(v).reshape(len(k), m) for name, v in r.indices.items()}
+    assert ROUNDOFF_PERTURBATIONS[0] == 0.0
+    return {name: v[:, 0] for name, v in rows.items()}, {name: np.ptp(v, axis=1) for name, v in rows.items()}
 
 
 def dopri8_hinge_angles(config, params, design, t_end: float) -> np.ndarray:

@@ -349,3 +349,17 @@ def test_compile_cache_option_of_every_compiling_command(jax_cache_settings, tmp
     use_compile_cache(None)                       # none set: the user's cache folder
     assert config.jax_compilation_cache_dir == str(tmp_path / "xdg" / "jaxarray" / "xla")
     assert config.jax_persistent_cache_min_compile_time_secs == 1.0
+
+
+def test_newton_iterations_option_fixes_the_newton_count():
+    """``--newton-iterations N`` gives newton_iterations = newton_max_iterations = N (every model command); without it
+    the adaptive default of Config."""
+    from jaxarray.cli import build_parser
+    from jaxarray.cli._options import model_config
+
+    for command in ("simulate", "sweep", "sensitivity"):
+        extra = ["--out", "unused"] if command == "sweep" else []
+        fixed = model_config(build_parser().parse_args([command, *extra, "--newton-iterations", "3"]))
+        assert (fixed.newton_iterations, fixed.newton_max_iterations) == (3, 3), command
+        default = model_config(build_parser().parse_args([command, *extra]))
+        assert (default.newton_iterations, default.newton_max_iterations) == (1, 20), command

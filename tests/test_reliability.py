@@ -108,13 +108,16 @@ def test_a_corrupt_manifest_is_a_clean_error(stored, tmp_path, capsys):
 
 
 def test_the_chunk_size_never_exceeds_the_designs(tmp_path):
+    """Both sweeps run the program of ``stored`` (chunks of 2; no new compile)."""
     two = ja.Design(stiffness=np.array([0.3, 0.5]), residual_preload=np.array([1.5 * math.pi, 2.5 * math.pi]))
-    res = sweep(PARAMS, two, CONFIG.replace(t_end=0.05), out=tmp_path / "s", chunk_size=25, progress=False)
+    res = sweep(PARAMS, two, CONFIG, out=tmp_path / "s", chunk_size=25, progress=False)
     assert res.meta["chunk_size"] == 2 and len(res) == 2
-    # pad=True keeps the chunk (to reuse its program): the two designs padded to 4, the padding dropped.
-    padded = sweep(PARAMS, two, CONFIG.replace(t_end=0.05), chunk_size=4, pad=True, progress=False)
-    assert padded.meta["chunk_size"] == 4 and len(padded) == 2
-    np.testing.assert_allclose(padded.indices["max_contact_force"], res.indices["max_contact_force"], rtol=1e-12)
+    # pad=True keeps the chunk (to reuse its program): one design padded to 2, the padding dropped.
+    one = ja.Design(stiffness=np.array([0.5]), residual_preload=np.array([2.5 * math.pi]))
+    padded = sweep(PARAMS, one, CONFIG, chunk_size=2, pad=True, progress=False)
+    assert padded.meta["chunk_size"] == 2 and len(padded) == 1
+    for name in INDEX_NAMES:  # the same program, the same design: bitwise
+        np.testing.assert_array_equal(padded.indices[name], res.indices[name][1:], err_msg=name)
 
 
 # --- the CLI: refused before any work, one line, exit 2, nothing written ---------------------------------------

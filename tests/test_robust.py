@@ -19,7 +19,7 @@ from helpers import (
     ROUNDOFF_PERTURBATIONS,
     assert_within_roundoff,
     ishigami,
-    roundoff_spread,
+    roundoff_reference,
 )
 
 import jaxarray as ja
@@ -261,15 +261,17 @@ def test_zero_width_uncertainty_gives_the_nominal_result():
     design = ja.Design(stiffness=0.4, residual_preload=2.0 * math.pi)
     spec = UncertaintySpec({"friction": Normal(0.1, 0.0)}, n_samples=2)
     r = robust_indices(PARAMS, design, spec, config=RIGID, latch_range=(1.0, 2.0))
-    ref = ja.compute_indices(ja.simulate(PARAMS, design, RIGID), PARAMS).as_dict()
+    values, spread = roundoff_reference(PARAMS, ja.Design(stiffness=[0.4], residual_preload=[2.0 * math.pi]), RIGID,
+                                        chunk_size=len(ROUNDOFF_PERTURBATIONS))
+    ref = {k: float(v[0]) for k, v in values.items()}
     assert np.isfinite(ref["impulse_sum"]) and 1.0 < ref["latch_time"] < 2.0
     for k in INDEX_NAMES:
         # identical inputs in one compiled batch give bitwise equal outputs: std exactly 0, samples = nominal row
         assert r.stats.std[k][0] == 0.0, k
         assert r.evaluation.nominal[k][0] == r.evaluation.values[k][0, 0], k
-    # against the separately compiled `simulate`: XLA sums in another order and the clearance impacts
-    # amplify the round-off. For this design hinge 1 reaches its lock angle 1-4 steps apart depending on the
-    # program (measured: simulate 1.42088 s; sweeps of 1 or 2 designs 1.42090 s; a 4-design batch
+    # against another compiled program (the K-batched sweep of the round-off spread): XLA sums in another order and
+    # the clearance impacts amplify the round-off. For this design hinge 1 reaches its lock angle 1-4 steps apart
+    # depending on the program (measured: simulate 1.42088 s; sweeps of 1 or 2 designs 1.42090 s; a 4-design batch
     # 1.42096 s; dt = 2e-5 s), which moves the impulse window and so the impulse sum by up to ~0.6 %
     # (23.43, 23.30, 23.35 N s). The contact and lock-torque peaks agreed to ~1e-9 with XLA's new CPU fusion
     # emitters and F_max by 3.4e-3 with the classic ones (tests/conftest.py): they are checked within three
@@ -277,8 +279,6 @@ def test_zero_width_uncertainty_gives_the_nominal_result():
     dt = RIGID.dt
     assert r.stats.mean["latch_time"][0] == pytest.approx(ref["latch_time"], rel=0, abs=5.5 * dt)
     assert r.stats.mean["stabilization_time"][0] == pytest.approx(ref["stabilization_time"], rel=0, abs=5.5 * dt)
-    spread = roundoff_spread(PARAMS, ja.Design(stiffness=[0.4], residual_preload=[2.0 * math.pi]), RIGID,
-                             chunk_size=len(ROUNDOFF_PERTURBATIONS))
     for k in ("max_contact_force", "max_lock_torque"):
         assert_within_roundoff(r.stats.mean[k][:1], [ref[k]], spread[k], name=k, rtol=1e-6)
     assert r.stats.mean["impulse_sum"][0] == pytest.approx(ref["impulse_sum"], rel=2e-2)

@@ -284,22 +284,40 @@ def test_surrogate_comparison_rows(ideal_forward, monkeypatch):
         assert row["d_dtheta_r_surrogate"] == pytest.approx(jac[i, 1], rel=1e-6, abs=1e-12)
 
 
-def test_cli_sensitivity_prints_the_gradients_as_json(capsys):
-    from jaxarray.cli import main, parse_set
+#: The case of ``IDEAL``/``BASE``/``DESIGN`` as CLI options (its programs are the API tests', so none compiles anew).
+CLI_CASE = ["--system", "rigid", "--joints", "ideal", "--t-end", "0.3", "--stiffness", "0.5", "--residual-preload",
+            "2.5pi", "--wrt", ",".join(WRT_IDEAL), "--params", "model", "--set", "lock_angle=0.01pi,0.02pi",
+            "--set", "impulse_window=0.05", "--set", "impact_velocity_floor=1e-4", "--set", "settle_tolerance=6e-3"]
 
-    sets = ["--set", "lock_angle=0.01pi,0.02pi", "--set", "impulse_window=0.05", "--set", "settle_tolerance=6e-3"]
-    opts = ["--system", "rigid", "--joints", "ideal", "--t-end", "0.3", "--stiffness", "0.5",
-            "--residual-preload", "2.5pi", "--wrt", "stiffness,latch_stiffness", *sets]
-    assert main(["sensitivity", *opts, "--json"]) == 0
+
+def _as_json(s) -> dict:
+    jac = np.asarray(s.jacobian)
+    return {n: {p: float(jac[i, k]) for k, p in enumerate(WRT_IDEAL)} for i, n in enumerate(INDEX_NAMES)}
+
+
+def test_cli_sensitivity_prints_the_gradients_as_json(capsys, ideal_forward):
+    from jaxarray.cli import main
+
+    assert main(["sensitivity", *CLI_CASE, "--newton-iterations", "3", "--mode", "forward", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert list(out) == list(INDEX_NAMES)
-    assert all(list(v) == ["stiffness", "latch_stiffness"] for v in out.values())
-    params, _ = parse_set([s for s in sets if s != "--set"])
-    ref = sensitivity_report(params, DESIGN, ja.Config(system="rigid", joints="ideal", t_end=0.3),
-                             wrt=("stiffness", "latch_stiffness"))
-    assert out == ref["gradient"]
-    assert main(["sensitivity", *opts, "--wrt", "stiffnes"]) == 2  # the last --wrt wins
+    assert list(out) == list(INDEX_NAMES) and all(list(v) == list(WRT_IDEAL) for v in out.values())
+    assert out == _as_json(ideal_forward)
+    assert main(["sensitivity", *CLI_CASE, "--wrt", "stiffnes"]) == 2  # the last --wrt wins
     assert "stiffnes" in capsys.readouterr().err
+    assert main(["sensitivity", *CLI_CASE, "--newton-iterations", "0"]) == 2
+    assert "newton_iterations = 0 must be >= 1" in capsys.readouterr().err
+
+
+def test_cli_reverse_mode_needs_a_fixed_newton_count_and_equals_the_api(capsys):
+    """``--mode reverse`` without ``--newton-iterations`` is refused; with it, the API's reverse mode (the program
+    of test_forward_and_reverse_modes_agree)."""
+    from jaxarray.cli import main
+
+    assert main(["sensitivity", *CLI_CASE, "--mode", "reverse", "--json"]) == 2
+    assert "newton_max_iterations == newton_iterations" in capsys.readouterr().err
+    assert main(["sensitivity", *CLI_CASE, "--newton-iterations", "3", "--mode", "reverse", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out == _as_json(sensitivity(BASE, DESIGN, IDEAL, wrt=WRT_IDEAL, mode="reverse"))
 
 
 # The default system (flexible panels, calibrated preset) through both latches: lock angles 0.05 pi, 0.1 pi

@@ -324,6 +324,10 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
                    help="Newton stopping rule: stop when the last correction is below newton_stop_tol, or when the "
                         "distance to the solution estimated from the contraction rate is (fewer iterations per "
                         "step in a batch; default: %(default)s)")
+    p.add_argument("--newton-iterations", type=count("newton_iterations"), default=None, metavar="N",
+                   help="take exactly N (modified) Newton iterations every step, a fixed count (what --mode "
+                        f"reverse of `jaxarray sensitivity` needs; e.g. 3); default: adaptive, {c.newton_iterations} "
+                        f"to {c.newton_max_iterations} until the last correction is below newton_stop_tol")
     add_params_options(p)
 
 
@@ -432,9 +436,11 @@ def base_params(args: argparse.Namespace) -> Params:
 
 def model_config(args: argparse.Namespace) -> Config:
     """The Config of the model options (:func:`add_model_options`)."""
+    fixed = {} if args.newton_iterations is None else dict(newton_iterations=args.newton_iterations,
+                                                           newton_max_iterations=args.newton_iterations)
     return Config(system=args.system, joints=args.joints, t_end=args.t_end, dt=args.dt,
                   output_interval=args.output_interval, ccl=args.ccl, settle_angle=args.settle_angle,
-                  settle_measure=args.settle_measure, newton_stop=args.newton_stop)
+                  settle_measure=args.settle_measure, newton_stop=args.newton_stop, **fixed)
 
 
 # ---------------------------------------------------------------- checks before any work

@@ -45,7 +45,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="differentiate with respect to these: stiffness, residual_preload and any scalar field "
                           "of `jaxarray params` (default: stiffness,residual_preload)")
     sen.add_argument("--mode", choices=("auto", "forward", "reverse"), default="auto",
-                     help="autodiff mode; reverse needs a fixed Newton count (default: auto)")
+                     help="autodiff mode; reverse needs a fixed Newton count, --newton-iterations N (default: auto: "
+                          "forward, or reverse for more than 5 parameters with a fixed count)")
     sen.add_argument("--json", action="store_true",
                      help="print one JSON object: index name -> {parameter name -> derivative} (null: undefined)")
     add_compile_cache(sen)
