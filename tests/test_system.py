@@ -120,6 +120,13 @@ def test_latches_engage_at_lock_angles_and_hold_the_static_deflection(deployment
 FIRST_IMPACTS = ja.Config(system="flexible", t_end=0.1, rho_inf=1.0, output_interval=1e-4)
 
 
+def _pair(config, a: ja.Params, b: ja.Params):
+    """Two runs of DESIGN in one program, every Params leaf batched: pairs that differ in any fields compile the
+    same program (the first-impacts and energy tests share the one at dt 1e-5)."""
+    stacked = jax.tree_util.tree_map(lambda x, y: jnp.stack([jnp.asarray(x, float), jnp.asarray(y, float)]), a, b)
+    return jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(stacked)
+
+
 @pytest.fixture(scope="module")
 def default_energy():
     """Energy and angular momentum (over helpers.momentum_scale) of the default system with rho_inf = 1, the attitude
@@ -128,9 +135,7 @@ def default_energy():
     out = {}
     for dt in (1e-5, 5e-6):
         config = FIRST_IMPACTS.replace(dt=dt)
-        run = jax.vmap(lambda mu, c=config: simulate_unchecked(ja.Params().replace(**(LOSSLESS | {"friction": mu})),
-                                                               DESIGN, c))
-        r = run(jnp.array([0.0, 0.1]))
+        r = _pair(config, *(ja.Params().replace(**(LOSSLESS | {"friction": mu})) for mu in (0.0, 0.1)))
         assert not np.any(np.asarray(r.failed))
         scale = momentum_scale(config, r.t[0], r.q[0], ja.Params())
         out[dt] = np.asarray(r.energy)  # (2, n): friction off, on
@@ -195,16 +200,16 @@ def test_chains_of_one_and_three_panels_latch_and_conserve_angular_momentum(n_pa
 
 
 def test_stiff_flexible_panels_follow_rigid_panels_through_the_first_impacts():
-    """Default system (clearance joints, friction on) with E x 1000 against rigid panels over the first 0.1 s:
-    the momentum the joints transmit (impulse per joint) agrees to 8.3e-5 (measured; 1.5e-2 at the default E,
-    so the limit is approached), the hinge angles to 1.2e-4 rad. The impact peaks themselves are not compared:
-    a journal impact lasts microseconds, shorter than the stiff panel's axial wave transit (~20 us at E x 1000),
-    so the peak sees the root's local mass (143 N flexible vs 250 N rigid, measured)."""
-    config = ja.Config(system="rigid", t_end=0.1, output_interval=1e-4)
-    rigid = ja.simulate(ja.Params(), DESIGN, config)
-    run = jax.vmap(lambda e: simulate_unchecked(ja.Params().replace(panel_modulus=e), DESIGN,
-                                                config.replace(system="flexible")))
-    flex = run(jnp.array([4e9, 4e12]))
+    """Default system (clearance joints, friction on) with E x 1000 against rigid panels over the first 0.1 s, at
+    rho_inf = 1 and dt 1e-5 (the program of ``default_energy``): the momentum the joints transmit (impulse per
+    joint) agrees to 9.0e-5 (measured; 9.7e-5 under XLA's default CPU code generator; 1.5e-2 at the default E, so
+    the limit is approached), the hinge angles to
+    1.2e-4 rad. The impact peaks themselves are not compared: a journal impact lasts microseconds, shorter than the
+    stiff panel's axial wave transit (~20 us at E x 1000), so the peak sees the root's local mass (143 N flexible vs
+    250 N rigid, measured at rho_inf 0.8, dt 2e-5)."""
+    config = FIRST_IMPACTS.replace(dt=1e-5)
+    rigid = ja.simulate(ja.Params(), DESIGN, config.replace(system="rigid"))
+    flex = _pair(config, ja.Params().replace(panel_modulus=4e9), ja.Params().replace(panel_modulus=4e12))
     assert not np.any(np.asarray(flex.failed)) and not bool(rigid.failed)
     ref = np.asarray(rigid.impulse[-1])
     err = np.max(np.abs(np.asarray(flex.impulse[:, -1]) / ref - 1.0), axis=1)
