@@ -20,12 +20,12 @@ _cache = pathlib.Path(os.environ.get("JAXARRAY_TEST_CACHE", pathlib.Path(__file_
 jax.config.update("jax_compilation_cache_dir", str(_cache))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
-#: Test files longest first (cold-cache wall seconds in benchmarks/results/suite_compile.json, AMD machine: 181, 143,
-#: 122, 121, 103, 70, 65, 47, 45, 37, 35, 28; the rest < 14 each), so that pytest-xdist (``--dist loadfile
+#: Test files longest first (cold-cache wall seconds in benchmarks/results/suite_compile.json, AMD machine: 266, 178,
+#: 168, 160, 157, 83, 75, 70, 63, 59, 58, 30; the rest < 26 each), so that pytest-xdist (``--dist loadfile
 #: --no-loadscope-reorder``) hands them out in that order and the short files even out the two workers' ends.
 LONG_FILES = ("test_sensitivity.py", "test_sweep.py", "test_reproduce.py", "test_system.py", "test_integrator.py",
-              "test_nsga2.py", "test_distributed.py", "test_robust.py", "test_latch_system.py", "test_hierarchical.py",
-              "test_notebooks.py", "test_reliability.py")
+              "test_nsga2.py", "test_latch_system.py", "test_notebooks.py", "test_hierarchical.py",
+              "test_distributed.py", "test_robust.py", "test_reliability.py")
 
 
 def pytest_collection_modifyitems(config, items):
