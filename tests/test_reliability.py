@@ -113,11 +113,11 @@ def test_the_chunk_size_never_exceeds_the_designs(tmp_path):
     res = sweep(PARAMS, two, CONFIG, out=tmp_path / "s", chunk_size=25, progress=False)
     assert res.meta["chunk_size"] == 2 and len(res) == 2
     # pad=True keeps the chunk (to reuse its program): one design padded to 2, the padding dropped.
-    one = ja.Design(stiffness=np.array([0.5]), residual_preload=np.array([2.5 * math.pi]))
+    one = ja.Design(stiffness=np.array([0.3]), residual_preload=np.array([1.5 * math.pi]))
     padded = sweep(PARAMS, one, CONFIG, chunk_size=2, pad=True, progress=False)
     assert padded.meta["chunk_size"] == 2 and len(padded) == 1
-    for name in INDEX_NAMES:  # the same program, the same design: bitwise
-        np.testing.assert_array_equal(padded.indices[name], res.indices[name][1:], err_msg=name)
+    for name in INDEX_NAMES:  # the same program, the same design in the same lane: bitwise
+        np.testing.assert_array_equal(padded.indices[name], res.indices[name][:1], err_msg=name)
 
 
 # --- the CLI: refused before any work, one line, exit 2, nothing written ---------------------------------------
