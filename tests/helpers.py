@@ -50,6 +50,15 @@ ISHIGAMI_TOTAL: tuple[float, float, float] = ((_V1 + _V13) / _V, _V2 / _V, _V13 
 ROUNDOFF_PERTURBATIONS = (0.0, 1e-14, -1e-14, 2e-14, -2e-14, 3e-14)
 
 
+def stack_params(*params):
+    """Several Params as one, every leaf stacked on a new leading axis (for ``jax.vmap``): any set of that many
+    parameter sets, whichever fields differ, batches into the same compiled program."""
+    import jax
+    import jax.numpy as jnp
+
+    return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(x) for x in leaves]), *params)
+
+
 def roundoff_spread(params, designs, config, chunk_size: int) -> dict[str, np.ndarray]:
     """Per design and index, the range (max - min) over runs with K scaled by ``1 + e`` for each e in
     ROUNDOFF_PERTURBATIONS, from one :func:`jaxarray.sweep`: how far round-off alone moves each index, the

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import LOSSLESS, dopri8_hinge_angles
+from helpers import LOSSLESS, dopri8_hinge_angles, stack_params
 
 import jaxarray as ja
 from jaxarray.simulate import simulate_unchecked
@@ -70,8 +70,7 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE
 
     config = ja.Config(system="rigid", t_end=0.2, dt=1e-4, output_interval=1e-3)
-    params = jax.tree_util.tree_map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]),
-                                    ja.Params().replace(**LOSSLESS), ja.Params())
+    params = stack_params(ja.Params().replace(**LOSSLESS), ja.Params())
     r = jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(params)
     ind = jax.vmap(lambda x, p: ja.compute_indices(x, p, config))(r, params)
     e = np.asarray(r.energy)

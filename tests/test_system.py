@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import LOSSLESS, chain_params, momentum_scale
+from helpers import LOSSLESS, chain_params, momentum_scale, stack_params
 
 import jaxarray as ja
 from jaxarray.params_file import load_params
@@ -123,8 +123,7 @@ FIRST_IMPACTS = ja.Config(system="flexible", t_end=0.1, rho_inf=1.0, output_inte
 def _pair(config, a: ja.Params, b: ja.Params):
     """Two runs of DESIGN in one program, every Params leaf batched: pairs that differ in any fields compile the
     same program (the first-impacts and energy tests share the one at dt 1e-5)."""
-    stacked = jax.tree_util.tree_map(lambda x, y: jnp.stack([jnp.asarray(x, float), jnp.asarray(y, float)]), a, b)
-    return jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(stacked)
+    return jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(stack_params(a, b))
 
 
 @pytest.fixture(scope="module")
