@@ -7,6 +7,8 @@ so this is slower than a plain run and not a timing), over a whole run of the se
     python benchmarks/batch_iterations.py --t-end 1 --batch 8
     python benchmarks/batch_iterations.py --newton-stop contraction \
         --out benchmarks/results/batch_iterations_contraction.json
+    python benchmarks/batch_iterations.py --t-end 2 --newton-start previous \
+        --out benchmarks/results/batch_iterations_start_previous.json
 
 Writes, per time window: the mean iterations per design-step, the mean per step of the batch's largest count
 (what the batch executes), their ratio, and the histogram of the largest count.
@@ -61,12 +63,15 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=8.0, help="simulated horizon [s] (default 8)")
     ap.add_argument("--windows", type=float, nargs="+", default=[0.0, 0.06, 0.5, 1.0, 2.0, 4.0, 8.0],
                     help="edges of the time windows reported [s]")
-    ap.add_argument("--newton-stop", choices=["correction", "contraction"], default="correction",
+    ap.add_argument("--newton-stop", choices=["correction", "contraction"], default=ja.Config().newton_stop,
                     help="Config.newton_stop: the stopping rule measured (default: the package default)")
+    ap.add_argument("--newton-start", choices=["extrapolated", "previous"], default=ja.Config().newton_start,
+                    help="Config.newton_start: where each step's Newton iteration starts (default: the package's)")
     ap.add_argument("--out", default=None, help="write the table as JSON")
     args = ap.parse_args()
     machine = machine_info()
-    config = ja.Config(system=args.system, joints=args.joints, t_end=args.t_end, newton_stop=args.newton_stop)
+    config = ja.Config(system=args.system, joints=args.joints, t_end=args.t_end, newton_stop=args.newton_stop,
+                       newton_start=args.newton_start)
     side = math.isqrt(args.batch)
     if side * side == args.batch:  # a square grid over the box (K 0.1-0.5 N m/rad, theta_r 0.5-2.5 pi)
         kk, tt = np.meshgrid(np.linspace(0.1, 0.5, side), np.linspace(0.5, 2.5, side) * math.pi, indexing="ij")
@@ -93,7 +98,8 @@ def main() -> None:
     if args.out:
         designs = [[float(k), float(th)] for k, th in zip(ks, ths, strict=True)]
         write_json(args.out, dict(machine=machine, system=args.system, joints=args.joints, dt=config.dt,
-                                  newton_stop=args.newton_stop, newton_stop_tol=config.newton_stop_tol,
+                                  newton_stop=args.newton_stop, newton_start=args.newton_start,
+                                  newton_stop_tol=config.newton_stop_tol,
                                   t_end=args.t_end, designs=designs, whole_run=total, windows=windows))
 
 

@@ -6,6 +6,7 @@ its default time step (no timed unit tests: this script).
     python benchmarks/step_cost.py --t-end 8       # the full deployment
     python benchmarks/step_cost.py --only flexible-clearance --batch 25 100
     python benchmarks/step_cost.py --only flexible-clearance --batch 25 --t-end 2 --newton-stop contraction
+    python benchmarks/step_cost.py --only flexible-clearance --batch 25 --t-end 2 --newton-start previous
 
 Also reports XLA's flop count of a step and the achieved rate, to say how far a step is from the
 arithmetic it really needs. XLA's cost analysis counts a while-loop body once, so the count is that of a
@@ -59,10 +60,13 @@ def _memory_bytes(compiled) -> float:
     return float(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes)
 
 
-def bench(case: str, t_end: float, batches: list[int], full_t_end: float, newton_stop: str = "correction") -> dict:
+def bench(case: str, t_end: float, batches: list[int], full_t_end: float, newton_stop: str | None = None,
+          newton_start: str | None = None) -> dict:
     """Compile and run times of one case, for one design and for each batch size."""
     system, joints = case.split("-")
-    config = ja.Config(system=system, joints=joints, t_end=t_end, newton_stop=newton_stop)
+    config = ja.Config(system=system, joints=joints, t_end=t_end)
+    config = config if newton_stop is None else config.replace(newton_stop=newton_stop)
+    config = config if newton_start is None else config.replace(newton_start=newton_start)
     params = ja.Params()
     single = jax.jit(lambda k, th: simulate_unchecked(params, ja.Design(k, th), config))
     # the design of the batch of 1 below (K = 0.1, theta_r = 0.5 pi, timed at K 1 % higher), so the two compare
@@ -109,8 +113,10 @@ def main() -> None:
     ap.add_argument("--batch", type=int, nargs="+", default=[1, 25, 100],
                     help="designs per vmapped batch (default 1 25 100)")
     ap.add_argument("--only", choices=CASES, nargs="+", default=CASES)
-    ap.add_argument("--newton-stop", choices=["correction", "contraction"], default="correction",
+    ap.add_argument("--newton-stop", choices=["correction", "contraction"], default=ja.Config().newton_stop,
                     help="Config.newton_stop (default: the package default)")
+    ap.add_argument("--newton-start", choices=["extrapolated", "previous"], default=ja.Config().newton_start,
+                    help="Config.newton_start (default: the package default)")
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
     print(f"jax {jax.__version__}, devices {jax.devices()}, cores {os.cpu_count()}", flush=True)
@@ -118,7 +124,7 @@ def main() -> None:
     rows = []
     for case in args.only:
         start = cpu_jiffies()
-        r = bench(case, args.t_end, args.batch, args.full_t_end, args.newton_stop)
+        r = bench(case, args.t_end, args.batch, args.full_t_end, args.newton_stop, args.newton_start)
         r["stolen_share"] = stolen_share(start)
         rows.append(r)
         print(f"{case:20s} dt={r['dt']:.0e} compile {r['compile_s']:5.1f} s | one design {r['step_us']:7.1f} us/step"
@@ -132,7 +138,7 @@ def main() -> None:
     if args.out:
         machine["load_average_at_end"] = list(os.getloadavg())
         write_json(Path(args.out), {"machine": machine, "t_end": args.t_end, "newton_stop": args.newton_stop,
-                                    "cases": rows})
+                                    "newton_start": args.newton_start, "cases": rows})
 
 
 if __name__ == "__main__":

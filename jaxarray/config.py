@@ -13,7 +13,8 @@ from typing import Literal
 
 from .params import InvalidParameterError
 
-__all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS", "IDEAL_JOINT_RHO_INF_MAX"]
+__all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS", "IDEAL_JOINT_RHO_INF_MAX",
+           "FRICTION_RHO_INF_MAX", "warn_undamped_friction"]
 
 
 #: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
@@ -81,6 +82,14 @@ def _check_multiple(name: str, value: float, unit_name: str, unit: float) -> Non
 #: (rigid, 2.5e-5 s) and 1.8 kN (flexible, 1e-5 s; F_max 86.8 N below), the latch times unchanged. Config warns
 #: above it.
 IDEAL_JOINT_RHO_INF_MAX = 0.95
+#: Largest rho_inf at which rigid panels on clearance joints with friction have run through. The probable cause
+#: (not isolated): below friction_v0 the amended Coulomb friction acts as a viscous damper of ~mu F_N / friction_v0,
+#: far stiffer than the step resolves, and without numerical damping (rho_inf -> 1: the trapezoidal rule, A- but not
+#: L-stable) such a mode's slip velocity flips sign from step to step instead of decaying. Measured
+#: (``benchmarks/rho_inf_friction.py``, K 0.5, theta_r 2.5 pi, friction 0.1): Newton fails at 1.806 s (dt 2e-5) and
+#: 0.974 s (1e-5) at rho_inf = 1, not at 0.95; flexible panels run through at 1. :func:`warn_undamped_friction`
+#: warns above it.
+FRICTION_RHO_INF_MAX = 0.95
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,6 +124,13 @@ class Config:
     ``"contraction"`` the distance to the solution estimated from the contraction rate of the iterations
     (:class:`jaxarray.integrators.GeneralizedAlpha`), which often ends a step after one iteration where the
     correction rule takes two (an option under study, issue 14: ``benchmarks/batch_iterations.py``).
+    newton_start: where a step's Newton iteration starts: ``"previous"`` (the default) the last step's acceleration
+    and multipliers, or ``"extrapolated"`` (opt-in, issue 14) their linear extrapolation through the last two steps.
+    The start changes how many iterations a step takes, not where they stop (``newton_stop``): in a batch of 25 over
+    the seed's box, the first 2 s, the batch executes 1.39 iterations per step instead of 1.49
+    (``benchmarks/results/batch_iterations_start_*.json``), ~5 % of the step's time
+    (``benchmarks/results/newton_start_ab.json``). Not the default: the chaotic rigid clearance-joint peaks move with
+    it, and one cross-program comparison of the suite then fell outside its round-off bound.
     newton_tol: largest accepted last Newton correction of a coordinate (m for positions, - for
     slopes); a step above it, or a non-finite state, marks the run as failed. Friction stick-slip
     transitions can hold Newton in a 2-cycle of ~5e-7 in a slope coordinate, and latch stop/hook contacts
@@ -144,6 +160,7 @@ class Config:
     newton_tol: float = 1.0e-5
     newton_stop_tol: float = 1.0e-9
     newton_stop: Literal["correction", "contraction"] = "correction"
+    newton_start: Literal["previous", "extrapolated"] = "previous"
     gauss_points: int = 5
     ccl: Literal["linear", "cables"] = "linear"
     settle_angle: Literal["chord", "hinge", "absolute"] = "chord"
@@ -166,6 +183,7 @@ class Config:
         if self.dt is None:
             object.__setattr__(self, "dt", DEFAULT_DT[self.system, self.joints])
         for name, allowed in (("ccl", ("linear", "cables")), ("newton_stop", ("correction", "contraction")),
+                              ("newton_start", ("previous", "extrapolated")),
                               ("settle_angle", ("chord", "hinge", "absolute")),
                               ("settle_measure", ("lock", "final", "window"))):
             if getattr(self, name) not in allowed:
@@ -238,3 +256,24 @@ class Config:
                 and self.dt == DEFAULT_DT[self.system, self.joints]):
             changes["dt"] = None
         return dataclasses.replace(self, **changes)
+
+
+def warn_undamped_friction(config: Config, friction) -> None:
+    """Warn when ``config`` runs rigid panels on clearance joints with friction (any entry of ``friction`` > 0) at a
+    rho_inf above :data:`FRICTION_RHO_INF_MAX`, where such runs have failed Newton (flagged, not silent)."""
+    if (config.system == "rigid" and config.joints == "clearance" and config.rho_inf > FRICTION_RHO_INF_MAX
+            and any(float(f) > 0 for f in _flat(friction))):
+        warnings.warn(
+            f"rho_inf = {config.rho_inf!r} with rigid panels on clearance joints with friction: above "
+            f"{FRICTION_RHO_INF_MAX} the friction's stick band is not damped and such runs have failed Newton "
+            "(rho_inf = 1: at 1.81 s with dt 2e-5, 0.97 s with 1e-5; benchmarks/results/rho_inf_friction.json); "
+            "take rho_inf <= 0.95 or friction = 0", stacklevel=3)
+
+
+def _flat(x) -> list:
+    """The entries of a scalar or (nested) sequence or array, as a flat list."""
+    if hasattr(x, "ravel"):
+        return list(x.ravel())
+    if isinstance(x, (list, tuple)):
+        return [e for item in x for e in _flat(item)]
+    return [x]

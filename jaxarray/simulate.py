@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
-from .config import Config
+from .config import Config, warn_undamped_friction
 from .integrators import AlphaState, GeneralizedAlpha, IterationMatrix
 from .integrators.generalized_alpha import StepProblem
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params, validate_single
@@ -128,6 +128,7 @@ def simulate(params: Params, design: Design, config: Config | None = None, *, ch
         validate_params(params, n_hinges=config.n_panels)
         validate_design(design)
         validate_single(params, design)
+        warn_undamped_friction(config, params.friction)
     if softmax_temperature is not None and _is_concrete(softmax_temperature):
         t = float(softmax_temperature)
         if not (t > 0 and t == t and t != float("inf")):
@@ -170,7 +171,7 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
     system = ArraySystem(config)
     integ = GeneralizedAlpha(h=config.dt, rho_inf=config.rho_inf, iterations=config.newton_iterations,
                              max_iterations=config.newton_max_iterations, tol=config.newton_stop_tol,
-                             stop=config.newton_stop)
+                             stop=config.newton_stop, start=config.newton_start)
     h, nsub = config.dt, config.steps_per_output
     dtype = jnp.result_type(float)
 

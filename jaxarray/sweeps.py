@@ -45,7 +45,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import ArrayLike
 
 from ._version import __version__
-from .config import Config
+from .config import Config, warn_undamped_friction
 from .indices import FAILED, compute_indices
 from .multihost import gather_strings, is_process_zero, on_process_zero, share
 from .params import FIELD_NDIM, Design, InvalidParameterError, Params, validate_design, validate_params
@@ -111,17 +111,22 @@ def _n_designs(designs: Design) -> int:
     return k[0]
 
 
+#: The time series a chunk program returns (SERIES_NAMES but the sample times, which every design shares).
+_KERNEL_SERIES = tuple(name for name in SERIES_NAMES if name != "t")
+
+
 @functools.lru_cache(maxsize=16)
-def _kernel(config: Config, batched: tuple[str, ...], series: bool, devices: tuple) -> Callable:
-    """The jitted chunk function for one configuration, set of batched fields and device set."""
+def _kernel(config: Config, batched: tuple[str, ...], devices: tuple) -> Callable:
+    """The jitted chunk function for one configuration, set of batched fields and device set. It returns the time
+    series too, kept or not (``sweep``'s ``series`` drops them before they leave the devices): the indices are
+    computed from the same sampled series, which the program holds either way, so one program serves both."""
     def one(params: Params, design: Design) -> dict:
         r = simulate_unchecked(params, design, config)
         ind = compute_indices(r, params, config)
         out = {name: getattr(ind, name) for name in INDEX_NAMES}
         out.update(status=ind.status, failure_time=r.failure_time, hinge_latch_time=r.latch_time,
                    newton_iterations=r.newton_iterations, newton_correction=r.newton_correction)
-        if series:
-            out.update({name: getattr(r, name) for name in SERIES_NAMES if name != "t"})
+        out.update({name: getattr(r, name) for name in _KERNEL_SERIES})
         return out
 
     axes = Params(**{f: (0 if f in batched else None) for f in FIELD_NDIM})
@@ -244,7 +249,7 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
             out_dir, resume, fp, chunk_size, n, config, params, design_arrays, varied, series, grid_shape),
             errors=(SweepMismatchError,))
     n_chunks = -(-n // chunk_size)
-    kernel = _kernel(config, batched, series, devices)
+    kernel = _kernel(config, batched, devices)
     sharding = NamedSharding(Mesh(np.array(devices), ("d",)), PartitionSpec("d")) if nd > 1 else None
 
     store: dict[int, dict[str, np.ndarray]] = {}
@@ -279,7 +284,8 @@ def sweep(params: Params, designs: Design, config: Config | None = None, *, out:
             p = Params(**shared, **{f: _global(varied[f][idx], sharding) for f in batched})
             d = Design(stiffness=_global(design_arrays["stiffness"][idx], sharding),
                        residual_preload=_global(design_arrays["residual_preload"][idx], sharding))
-            res = _gather(kernel(p, d))
+            res = kernel(p, d)
+            res = _gather(res if series else {name: v for name, v in res.items() if name not in _KERNEL_SERIES})
             res = {name: v[: hi - lo] for name, v in res.items()}
             store[k] = res
             if out_dir is not None:
@@ -322,6 +328,7 @@ def _checked(params: Params, designs: Design, config: Config, chunk_size: int | 
     batched = tuple(batched_fields(params, n))
     validate_params(params, n_hinges=config.n_panels)
     validate_design(designs)
+    warn_undamped_friction(config, params.friction)
     if grid_shape is not None and math.prod(grid_shape) != n:
         raise InvalidParameterError(f"grid_shape = {grid_shape!r} does not match the {n} designs")
     devices = tuple(jax.devices() if devices is None else devices)

@@ -77,7 +77,8 @@ NO_MODEL_ROW = {
     # Config: model choices and numerical settings
     "system", "joints", "n_panels", "t_end", "dt", "output_interval", "refresh_interval", "newton_iterations",
     "newton_max_iterations",
-    "newton_tol", "newton_stop_tol", "newton_stop", "gauss_points", "ccl", "settle_angle", "settle_measure",
+    "newton_tol", "newton_stop_tol", "newton_stop", "newton_start", "gauss_points", "ccl", "settle_angle",
+    "settle_measure",
 }
 TABLES = {"Params": ("(`jaxarray.Params`)", ja.Params), "Config": ("(`jaxarray.Config`)", ja.Config),
           "Design": ("(`jaxarray.Design`)", ja.Design)}

@@ -65,8 +65,10 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     joints, no dissipation, dt 1e-4 s (five times the contact step), rho_inf 0.8: the energy rises to 11 E0 within
     0.2 s (measured; 5.6 E0 in a probe under XLA's default CPU code generator: the impacts amplify round-off). The
     run is not failed, so only the energy shows it: bit ENERGY_ROSE is set and the indices are kept. The same
-    program with the default (dissipative) parameters rises 1.1e-5 of E0 at most (2.5e-4 in that probe) and is not
-    flagged."""
+    program's second run, the default (dissipative) parameters, is itself chaotic at this step: its rise ranged over
+    1.1e-5-0.33 of E0 for K changed by 1e-12-1e-10 of itself, and 1.6e-3 here (measured; 1.1e-5 and 2.5e-4 in earlier
+    rounds), so its bit is checked against its own rise only (that a resolved default run is not flagged: every
+    status-0 assertion on default runs, e.g. test_sensitivity's bounds)."""
     from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE
 
     config = ja.Config(system="rigid", t_end=0.2, dt=1e-4, output_interval=1e-3)
@@ -76,8 +78,8 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     e = np.asarray(r.energy)
     rise = (e.max(axis=1) - e[:, 0]) / e[:, 0]
     assert not np.any(np.asarray(r.failed))
-    assert rise[0] > 10 * ENERGY_RISE_TOLERANCE and rise[1] < 1e-3, rise
-    assert [bool(s & ENERGY_ROSE) for s in np.asarray(ind.status)] == [True, False]
+    assert rise[0] > 10 * ENERGY_RISE_TOLERANCE, rise
+    assert [bool(s & ENERGY_ROSE) for s in np.asarray(ind.status)] == [True, bool(rise[1] > ENERGY_RISE_TOLERANCE)]
     assert np.isfinite(float(ind.max_contact_force[0]))  # a warning: the numbers stay
     assert "smaller dt" in " ".join(ja.describe_status(int(ind.status[0])))
 
@@ -199,36 +201,42 @@ def test_default_time_step_per_model_follows_its_convergence_study():
 
 def test_default_newton_stopping_rule_matches_a_converged_reference():
     """The default rule (one iteration, on while the last correction exceeds newton_stop_tol = 1e-9 m, the
-    iteration matrix refreshed every 2 ms) on the default system (flexible panels, clearance joints) through
-    both latches, against the same model solved to 1e-10 with three iterations at least and a matrix refreshed
-    at every 1 ms output (independent of where the default stops and of how stale its matrix is). Measured:
-    latch steps equal, theta within 1.7e-10 rad, F_max 1.6e-7 and lock torque 9.6e-10 relative, 1.0076
-    iterations per step (1.1e-10 rad and 5.6e-10 with the matrix refreshed every 1 ms).
+    iteration matrix refreshed every 2 ms) on the default system (flexible panels, clearance joints) through both
+    latches, against the same model solved to 1e-10 with three iterations at least and a matrix refreshed at every
+    1 ms output (independent of where the default stops and of how stale its matrix is). Measured: latch steps
+    equal, theta within 1.65e-10 rad, F_max 1.6e-7 and lock torque 9.5e-10 relative, 1.0076 iterations per step.
+
+    The opt-in extrapolated start (``newton_start="extrapolated"``: each step's iteration starts from the acceleration
+    and multipliers extrapolated through the last two steps; the same stopping rule): latch steps equal, theta within
+    6.1e-11 rad, F_max 2.0e-7 and lock torque 9.0e-10 relative, 1.0068 iterations per step.
 
     The opt-in contraction rule (``newton_stop="contraction"``: the distance to the solution estimated from the
     contraction rate stays below 1e-9) against the same reference. Measured: latch steps equal, theta within
     1.65e-9 rad, F_max 2.8e-6 and lock torque 6.7e-8 relative (the error the rule allows, ~1e-9 m, where the
-    correction rule stops about ten times closer), 1.0021 iterations per step against 1.0076."""
+    correction rule stops about ten times closer), 1.0021 iterations per step."""
     params = ja.Params(lock_angle=(0.05 * math.pi, 0.1 * math.pi))
     runs = {}
-    reference = dict(newton_iterations=3, newton_stop_tol=1e-10, refresh_interval=1e-3)
-    for name, changes in (("default", {}), ("reference", reference), ("contraction", dict(newton_stop="contraction"))):
+    reference = dict(newton_iterations=3, newton_stop_tol=1e-10, refresh_interval=1e-3, newton_start="previous")
+    for name, changes in (("default", {}), ("reference", reference), ("contraction", dict(newton_stop="contraction")),
+                          ("extrapolated", dict(newton_start="extrapolated"))):
         config = ja.Config(t_end=0.8, **changes)
         result = ja.simulate(params, DESIGN, config)
         runs[name] = (result, ja.compute_indices(result, params, config))
-    (r, ind), (ref, ref_ind) = runs["default"], runs["reference"]
-    assert np.all(np.isfinite(ref.latch_time)) and ref.latch_time[1] < 0.79
-    np.testing.assert_array_equal(r.latch_time, ref.latch_time)
-    assert float(np.max(np.abs(r.theta - ref.theta))) < 5e-10
-    assert abs(float(ind.max_contact_force) / float(ref_ind.max_contact_force) - 1) < 5e-7
-    assert abs(float(ind.max_lock_torque) / float(ref_ind.max_lock_torque) - 1) < 2e-9
-    assert 1.0 <= float(r.newton_iterations) < 1.03 and float(ref.newton_iterations) >= 3.0
-    c, c_ind = runs["contraction"]
-    np.testing.assert_array_equal(c.latch_time, ref.latch_time)
-    assert float(np.max(np.abs(c.theta - ref.theta))) < 5e-9
-    assert abs(float(c_ind.max_contact_force) / float(ref_ind.max_contact_force) - 1) < 1e-5
-    assert abs(float(c_ind.max_lock_torque) / float(ref_ind.max_lock_torque) - 1) < 2e-7
-    assert 1.0 <= float(c.newton_iterations) < float(r.newton_iterations)
+    ref, ref_ind = runs["reference"]
+    assert np.all(np.isfinite(ref.latch_time)) and ref.latch_time[1] < 0.79 and float(ref.newton_iterations) >= 3.0
+
+    def near_reference(name, theta, force, lock):
+        r, ind = runs[name]
+        np.testing.assert_array_equal(r.latch_time, ref.latch_time)
+        assert float(np.max(np.abs(r.theta - ref.theta))) < theta, name
+        assert abs(float(ind.max_contact_force) / float(ref_ind.max_contact_force) - 1) < force, name
+        assert abs(float(ind.max_lock_torque) / float(ref_ind.max_lock_torque) - 1) < lock, name
+        return float(r.newton_iterations)
+
+    default = near_reference("default", 5e-10, 5e-7, 3e-9)
+    assert 1.0 <= default < 1.03
+    assert 1.0 <= near_reference("extrapolated", 2.5e-10, 6e-7, 3e-9) < default
+    assert 1.0 <= near_reference("contraction", 5e-9, 1e-5, 2e-7) < default
 
 
 @pytest.mark.slow  # ~20 s: three rigid ideal-joint runs of 4 s

@@ -2,10 +2,12 @@
 recomputed with a warning; never trusted, never a traceback (issue 16)."""
 
 import json
+import logging
 import math
 import shutil
 import warnings
 
+import jax
 import numpy as np
 import pytest
 
@@ -120,6 +122,20 @@ def test_the_chunk_size_never_exceeds_the_designs(tmp_path):
         np.testing.assert_array_equal(padded.indices[name], res.indices[name][:1], err_msg=name)
 
 
+def test_a_sweep_with_series_runs_the_program_of_one_without(stored, caplog):
+    """One chunk program per configuration: ``stored`` (series=False) compiled it, and the same sweep keeping its
+    series compiles nothing new (the program returns the series either way; series=False drops them on the host).
+    Same program, same lanes: the indices are bitwise equal, and the series are the runs' samples (the hinges start
+    at 0 and reach their lock angles)."""
+    with caplog.at_level(logging.WARNING), jax.log_compiles():
+        res = sweep(PARAMS, DESIGNS, CONFIG, chunk_size=2, series=True, progress=False, grid_shape=(2, 2))
+    assert [r for r in caplog.records if r.getMessage().startswith("Compiling")] == []
+    _same(res, stored[1])
+    theta = res.series["theta"]
+    assert theta.shape == (4, CONFIG.n_outputs + 1, 2) and np.all(np.abs(theta[:, 0]) < 1e-15)
+    assert np.all(np.max(theta, axis=1) >= np.asarray(PARAMS.lock_angle))
+
+
 # --- the CLI: refused before any work, one line, exit 2, nothing written ---------------------------------------
 
 BAD_SIMULATE = [
@@ -195,7 +211,8 @@ def test_simulate_refuses_a_batched_design_outside_vmap():
 
 
 @pytest.mark.parametrize("field,value", [("newton_stop_tol", 0.0), ("newton_stop_tol", float("nan")),
-                                         ("newton_tol", -1e-5), ("newton_iterations", 0), ("newton_stop", "fast")])
+                                         ("newton_tol", -1e-5), ("newton_iterations", 0), ("newton_stop", "fast"),
+                                         ("newton_start", "zero")])
 def test_bad_newton_settings_are_refused_by_name(field, value):
     with pytest.raises(ja.InvalidParameterError, match=f"{field} = "):
         ja.Config(**{field: value})
@@ -257,6 +274,26 @@ def test_ideal_joints_with_an_undamped_integrator_warn_that_their_reactions_grow
         warnings.simplefilter("error")
         ja.Config(joints="clearance", rho_inf=1.0)
         ja.Config(joints="ideal", rho_inf=IDEAL_JOINT_RHO_INF_MAX)
+
+
+def test_rigid_clearance_joints_with_friction_and_an_undamped_integrator_warn():
+    """rho_inf above FRICTION_RHO_INF_MAX with rigid panels, clearance joints and friction: a warning naming the value
+    (the failure itself: benchmarks/rho_inf_friction.py; simulate's path: test_system's first-impacts test); friction
+    off, rho_inf up to the limit, flexible panels and ideal joints (their own warning) stay silent."""
+    from jaxarray.config import FRICTION_RHO_INF_MAX, warn_undamped_friction
+
+    rigid = ja.Config(system="rigid", rho_inf=1.0)
+    with pytest.warns(UserWarning, match=r"rho_inf = 1.0 with rigid panels on clearance joints with friction"):
+        warn_undamped_friction(rigid, 0.1)
+    with pytest.warns(UserWarning, match="rho_inf = 0.99"):
+        warn_undamped_friction(rigid.replace(rho_inf=0.99), np.array([0.0, 0.2]))  # a batch: any design with friction
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warn_undamped_friction(rigid, 0.0)
+        warn_undamped_friction(rigid, np.zeros(3))
+        warn_undamped_friction(rigid.replace(rho_inf=FRICTION_RHO_INF_MAX), 0.1)
+        warn_undamped_friction(rigid.replace(system="flexible"), 0.1)
+        warn_undamped_friction(ja.Config(system="rigid", joints="ideal", rho_inf=0.95), 0.1)
 
 
 def test_a_stored_results_file_holds_no_code(stored):

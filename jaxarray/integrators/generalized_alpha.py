@@ -38,7 +38,8 @@ from ._dense import inv, solve_unpivoted
 class AlphaState(eqx.Module):
     """q, v, a (acceleration), abar (algorithmic acceleration), lam (multipliers), eta: the Newton contraction
     factor theta / (1 - theta) last measured (the ``"contraction"`` stopping rule's estimate for a step's first
-    iteration; 1 before any measurement)."""
+    iteration; 1 before any measurement); a_start, lam_start: where the next step's Newton iteration starts (a and lam,
+    or with the ``"extrapolated"`` start their linear extrapolation from this step and the one before)."""
 
     q: Float[Array, " n"]
     v: Float[Array, " n"]
@@ -46,6 +47,8 @@ class AlphaState(eqx.Module):
     abar: Float[Array, " n"]
     lam: Float[Array, " m"]
     eta: Float[Array, ""]
+    a_start: Float[Array, " n"]
+    lam_start: Float[Array, " m"]
 
 
 Blocks = tuple[tuple[int, int, int], ...]
@@ -180,7 +183,9 @@ class GeneralizedAlpha(eqx.Module):
     ``eta = theta / (1 - theta)`` with the contraction rate ``theta = |dq_k| / |dq_(k-1)|`` of linear convergence,
     for a step's first iteration the last measured eta, at least :data:`ETA_FLOOR` (Hairer & Wanner, Solving
     ODEs II, sec. IV.8, the stopping rule of implicit Runge-Kutta codes such as RADAU5).
-    The predictor (``a_{n+1} = a_n``) is so close at small steps that one iteration usually meets a tight ``tol``;
+    Newton starts from ``a_{n+1} = a_n`` (``start="previous"``, this class's default) or from the linear
+    extrapolation ``2 a_n - a_(n-1)`` (``"extrapolated"``, and likewise lam), closer wherever the acceleration
+    varies smoothly; either start is so close at small steps that one iteration usually meets a tight ``tol``;
     under ``vmap`` extra iterations run for the whole batch while any member needs them (converged members are
     held). With ``max_iterations == iterations`` the loop is a ``lax.scan``, so reverse-mode gradients through a
     step exist (a ``while_loop`` supports forward mode only).
@@ -192,6 +197,7 @@ class GeneralizedAlpha(eqx.Module):
     max_iterations: int = eqx.field(static=True, default=8)
     tol: float = eqx.field(static=True, default=1e-6)
     stop: str = eqx.field(static=True, default="correction")
+    start: str = eqx.field(static=True, default="previous")
 
     @property
     def coefficients(self) -> tuple[float, float, float, float]:
@@ -228,7 +234,8 @@ class GeneralizedAlpha(eqx.Module):
         kkt = jnp.block([[problem.mass, gq.T], [gq, jnp.zeros((m, m))]])
         sol = inv(kkt) @ jnp.concatenate([self.force(problem, q, v), -hess_vv])
         a = sol[:n]
-        return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:], eta=jnp.ones((), a.dtype))
+        return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:], eta=jnp.ones((), a.dtype), a_start=a,
+                          lam_start=sol[n:])
 
     def iteration_matrix(self, problem: StepProblem, state: AlphaState) -> IterationMatrix:
         """Invert the slowly varying part of the iteration matrix at ``state``."""
@@ -306,7 +313,7 @@ class GeneralizedAlpha(eqx.Module):
         # Batched like the state and, under forward-mode AD, with a tangent like it (inf + 0 a is inf), and so is the
         # iteration count: the loop's batching and nonzero-tangent fixpoints then converge in one pass.
         inf = jnp.full_like(state.a[0], jnp.inf) + 0.0 * state.a[0]
-        start = (state.a, state.lam, inf, jnp.maximum(state.eta, ETA_FLOOR))
+        start = (state.a_start, state.lam_start, inf, jnp.maximum(state.eta, ETA_FLOOR))
         if self.max_iterations > self.iterations:
             count = jnp.where(inf > 0, 0, 0)  # batched like inf too (zeros_like would not be)
             taken, carry = jax.lax.while_loop(needed, more, (count, start))
@@ -316,4 +323,8 @@ class GeneralizedAlpha(eqx.Module):
         a, lam, dq, eta = carry
         abar = abar_base + c_ab * a
         q, v = kinematics(a)
-        return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam, eta=eta), dq, taken
+        if self.start == "extrapolated":  # a and lam linear in time through this step and the last
+            a_start, lam_start = 2.0 * a - state.a, 2.0 * lam - state.lam
+        else:
+            a_start, lam_start = a, lam
+        return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam, eta=eta, a_start=a_start, lam_start=lam_start), dq, taken
