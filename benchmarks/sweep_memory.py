@@ -1,10 +1,9 @@
 """Memory of a sweep chunk's compiled program with and without the time series among its outputs.
 
 ``jaxarray.sweep`` compiles one program per configuration that returns the indices and the sampled series, and
-drops the series on the host when ``series=False`` (one compile serves both settings). The indices are computed
-from those series, so the program holds them either way; this measures what returning them adds: XLA's
-arguments, outputs and temporaries of the chunk program, per design, for the indices alone and for the indices
-with the series (``SERIES_NAMES``), compiled, not run.
+drops the series on the host when ``series=False`` (one compile serves both settings). This measures what returning
+them costs: XLA's arguments, outputs and temporaries of the chunk program, per design, for the indices alone and
+for the indices with the series (``SERIES_NAMES``), compiled, not run.
 
     python benchmarks/sweep_memory.py --out benchmarks/results/sweep_memory.json
 """

@@ -118,8 +118,9 @@ _KERNEL_SERIES = tuple(name for name in SERIES_NAMES if name != "t")
 @functools.lru_cache(maxsize=16)
 def _kernel(config: Config, batched: tuple[str, ...], devices: tuple) -> Callable:
     """The jitted chunk function for one configuration, set of batched fields and device set. It returns the time
-    series too, kept or not (``sweep``'s ``series`` drops them before they leave the devices): the indices are
-    computed from the same sampled series, which the program holds either way, so one program serves both."""
+    series too, kept or not (``sweep``'s ``series=False`` drops them before the host gathers them), so one compiled
+    program serves both settings, at about twice the device memory per design of the indices alone (1.30 against
+    0.59 MiB for 8 s, flexible; ``benchmarks/results/sweep_memory.json``)."""
     def one(params: Params, design: Design) -> dict:
         r = simulate_unchecked(params, design, config)
         ind = compute_indices(r, params, config)

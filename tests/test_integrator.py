@@ -66,9 +66,10 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     0.2 s (measured; 5.6 E0 in a probe under XLA's default CPU code generator: the impacts amplify round-off). The
     run is not failed, so only the energy shows it: bit ENERGY_ROSE is set and the indices are kept. The same
     program's second run, the default (dissipative) parameters, is itself chaotic at this step: its rise ranged over
-    1.1e-5-0.33 of E0 for K changed by 1e-12-1e-10 of itself, and 1.6e-3 here (measured; 1.1e-5 and 2.5e-4 in earlier
-    rounds), so its bit is checked against its own rise only (that a resolved default run is not flagged: every
-    status-0 assertion on default runs, e.g. test_sensitivity's bounds)."""
+    1.1e-5-0.33 of E0 for K changed by 1e-12-1e-10 of itself (measured in a batch of 7; here 1.1e-5 in earlier rounds,
+    2.5e-4 under XLA's default code generator, 1.6e-3 with the extrapolated Newton start), so its bit is checked
+    against its own rise only (that a resolved default run is not flagged: every status-0 assertion on default runs,
+    e.g. test_sensitivity's bounds)."""
     from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE
 
     config = ja.Config(system="rigid", t_end=0.2, dt=1e-4, output_interval=1e-3)
