@@ -11,6 +11,8 @@ import numbers
 import warnings
 from typing import Literal
 
+import numpy as np
+
 from .params import InvalidParameterError
 
 __all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS", "IDEAL_JOINT_RHO_INF_MAX",
@@ -262,18 +264,9 @@ def warn_undamped_friction(config: Config, friction) -> None:
     """Warn when ``config`` runs rigid panels on clearance joints with friction (any entry of ``friction`` > 0) at a
     rho_inf above :data:`FRICTION_RHO_INF_MAX`, where such runs have failed Newton (flagged, not silent)."""
     if (config.system == "rigid" and config.joints == "clearance" and config.rho_inf > FRICTION_RHO_INF_MAX
-            and any(float(f) > 0 for f in _flat(friction))):
+            and np.any(np.asarray(friction, dtype=float) > 0)):
         warnings.warn(
             f"rho_inf = {config.rho_inf!r} with rigid panels on clearance joints with friction: above "
             f"{FRICTION_RHO_INF_MAX} the friction's stick band is not damped and such runs have failed Newton "
             "(rho_inf = 1: at 1.81 s with dt 2e-5, 0.97 s with 1e-5; benchmarks/results/rho_inf_friction.json); "
             "take rho_inf <= 0.95 or friction = 0", stacklevel=3)
-
-
-def _flat(x) -> list:
-    """The entries of a scalar or (nested) sequence or array, as a flat list."""
-    if hasattr(x, "ravel"):
-        return list(x.ravel())
-    if isinstance(x, (list, tuple)):
-        return [e for item in x for e in _flat(item)]
-    return [x]

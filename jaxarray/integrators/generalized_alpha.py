@@ -38,8 +38,9 @@ from ._dense import inv, solve_unpivoted
 class AlphaState(eqx.Module):
     """q, v, a (acceleration), abar (algorithmic acceleration), lam (multipliers), eta: the Newton contraction
     factor theta / (1 - theta) last measured (the ``"contraction"`` stopping rule's estimate for a step's first
-    iteration; 1 before any measurement); a_start, lam_start: where the next step's Newton iteration starts (a and lam,
-    or with the ``"extrapolated"`` start their linear extrapolation from this step and the one before)."""
+    iteration; 1 before any measurement); a_start, lam_start: where the next step's Newton iteration starts with the
+    ``"extrapolated"`` start (a and lam extrapolated linearly from this step and the one before); None with the
+    ``"previous"`` start, which starts from a and lam themselves."""
 
     q: Float[Array, " n"]
     v: Float[Array, " n"]
@@ -47,8 +48,8 @@ class AlphaState(eqx.Module):
     abar: Float[Array, " n"]
     lam: Float[Array, " m"]
     eta: Float[Array, ""]
-    a_start: Float[Array, " n"]
-    lam_start: Float[Array, " m"]
+    a_start: Float[Array, " n"] | None = None
+    lam_start: Float[Array, " m"] | None = None
 
 
 Blocks = tuple[tuple[int, int, int], ...]
@@ -234,8 +235,10 @@ class GeneralizedAlpha(eqx.Module):
         kkt = jnp.block([[problem.mass, gq.T], [gq, jnp.zeros((m, m))]])
         sol = inv(kkt) @ jnp.concatenate([self.force(problem, q, v), -hess_vv])
         a = sol[:n]
-        return AlphaState(q=q, v=v, a=a, abar=a, lam=sol[n:], eta=jnp.ones((), a.dtype), a_start=a,
-                          lam_start=sol[n:])
+        lam = sol[n:]
+        start = (a, lam) if self.start == "extrapolated" else (None, None)
+        return AlphaState(q=q, v=v, a=a, abar=a, lam=lam, eta=jnp.ones((), a.dtype), a_start=start[0],
+                          lam_start=start[1])
 
     def iteration_matrix(self, problem: StepProblem, state: AlphaState) -> IterationMatrix:
         """Invert the slowly varying part of the iteration matrix at ``state``."""
@@ -313,7 +316,8 @@ class GeneralizedAlpha(eqx.Module):
         # Batched like the state and, under forward-mode AD, with a tangent like it (inf + 0 a is inf), and so is the
         # iteration count: the loop's batching and nonzero-tangent fixpoints then converge in one pass.
         inf = jnp.full_like(state.a[0], jnp.inf) + 0.0 * state.a[0]
-        start = (state.a_start, state.lam_start, inf, jnp.maximum(state.eta, ETA_FLOOR))
+        a0, lam0 = (state.a, state.lam) if state.a_start is None else (state.a_start, state.lam_start)
+        start = (a0, lam0, inf, jnp.maximum(state.eta, ETA_FLOOR))
         if self.max_iterations > self.iterations:
             count = jnp.where(inf > 0, 0, 0)  # batched like inf too (zeros_like would not be)
             taken, carry = jax.lax.while_loop(needed, more, (count, start))
@@ -326,5 +330,5 @@ class GeneralizedAlpha(eqx.Module):
         if self.start == "extrapolated":  # a and lam linear in time through this step and the last
             a_start, lam_start = 2.0 * a - state.a, 2.0 * lam - state.lam
         else:
-            a_start, lam_start = a, lam
+            a_start, lam_start = None, None
         return AlphaState(q=q, v=v, a=a, abar=abar, lam=lam, eta=eta, a_start=a_start, lam_start=lam_start), dq, taken
