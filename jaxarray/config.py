@@ -13,10 +13,10 @@ from typing import Literal
 
 import numpy as np
 
-from .params import InvalidParameterError
+from .params import InvalidParameterError, Params
 
 __all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS", "IDEAL_JOINT_RHO_INF_MAX",
-           "FRICTION_RHO_INF_MAX", "warn_undamped_friction"]
+           "CONTACT_RHO_INF_MAX", "warn_undamped_contact"]
 
 
 #: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
@@ -84,14 +84,17 @@ def _check_multiple(name: str, value: float, unit_name: str, unit: float) -> Non
 #: (rigid, 2.5e-5 s) and 1.8 kN (flexible, 1e-5 s; F_max 86.8 N below), the latch times unchanged. Config warns
 #: above it.
 IDEAL_JOINT_RHO_INF_MAX = 0.95
-#: Largest rho_inf at which rigid panels on clearance joints with friction have run through. The probable cause
-#: (not isolated): below friction_v0 the amended Coulomb friction acts as a viscous damper of ~mu F_N / friction_v0,
-#: far stiffer than the step resolves, and without numerical damping (rho_inf -> 1: the trapezoidal rule, A- but not
-#: L-stable) such a mode's slip velocity flips sign from step to step instead of decaying. Measured
-#: (``benchmarks/rho_inf_friction.py``, K 0.5, theta_r 2.5 pi, friction 0.1): Newton fails at 1.806 s (dt 2e-5) and
-#: 0.974 s (1e-5) at rho_inf = 1, not at 0.95; flexible panels run through at 1. :func:`warn_undamped_friction`
-#: warns above it.
-FRICTION_RHO_INF_MAX = 0.95
+#: Largest rho_inf at which rigid panels on clearance joints with contact damping (restitution < 1: the
+#: Lankarani-Nikravesh hysteresis) have run through. Measured (``benchmarks/rho_inf_dissipation.py`` ->
+#: ``rho_inf_dissipation.json``, K 0.5, theta_r 2.5 pi, 2 s): at rho_inf = 1 Newton fails with the contact damping
+#: alone (at 1.53 s with dt 2e-5, 1.12 s with 1e-5) and with the defaults (friction too: 1.81 s, 0.97 s), not with
+#: friction alone or with neither, not at 0.95; flexible panels run through at 1. What sets it: the damping's
+#: coefficient K delta^1.5 0.75 (1 - c_e^2) / v_approach grows as the remembered approach speed falls to
+#: Params.impact_velocity_floor (1e-3 m/s) in slow contacts; with that floor at 1e-2 m/s the contact damping alone runs
+#: through at rho_inf 1 (same file). Without numerical damping (rho_inf -> 1: the trapezoidal rule, A- but not
+#: L-stable) nothing damps such a stiff damper's unresolved mode (probable, not isolated further).
+#: :func:`warn_undamped_contact` warns above it.
+CONTACT_RHO_INF_MAX = 0.95
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,13 +263,15 @@ class Config:
         return dataclasses.replace(self, **changes)
 
 
-def warn_undamped_friction(config: Config, friction) -> None:
-    """Warn when ``config`` runs rigid panels on clearance joints with friction (any entry of ``friction`` > 0) at a
-    rho_inf above :data:`FRICTION_RHO_INF_MAX`, where such runs have failed Newton (flagged, not silent)."""
-    if (config.system == "rigid" and config.joints == "clearance" and config.rho_inf > FRICTION_RHO_INF_MAX
-            and np.any(np.asarray(friction, dtype=float) > 0)):
+def warn_undamped_contact(config: Config, params: Params) -> None:
+    """Warn when ``config`` runs rigid panels on clearance joints with contact damping (any design's restitution < 1)
+    at a rho_inf above :data:`CONTACT_RHO_INF_MAX`, where such runs have failed Newton (flagged, not silent)."""
+    if (config.system == "rigid" and config.joints == "clearance" and config.rho_inf > CONTACT_RHO_INF_MAX
+            and np.any(np.asarray(params.restitution, dtype=float) < 1)):
         warnings.warn(
-            f"rho_inf = {config.rho_inf!r} with rigid panels on clearance joints with friction: above "
-            f"{FRICTION_RHO_INF_MAX} the friction's stick band is not damped and such runs have failed Newton "
-            "(rho_inf = 1: at 1.81 s with dt 2e-5, 0.97 s with 1e-5; benchmarks/results/rho_inf_friction.json); "
-            "take rho_inf <= 0.95 or friction = 0", stacklevel=3)
+            f"rho_inf = {config.rho_inf!r} with rigid panels on clearance joints with contact damping (restitution "
+            f"< 1): above {CONTACT_RHO_INF_MAX} the stiff contact damping is not damped numerically and such runs "
+            "have failed Newton (rho_inf = 1: at 1.53 s with dt 2e-5, 1.12 s with 1e-5; the defaults, friction too: "
+            "1.81 s, 0.97 s; benchmarks/results/rho_inf_dissipation.json); take rho_inf <= 0.95 or restitution = 1 "
+            "(or raise impact_velocity_floor, which caps the damping of slow impacts: 1e-2 m/s ran through)",
+            stacklevel=3)

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .config import Config, warn_undamped_friction
+from .config import Config, warn_undamped_contact
 from .indices import INDEX_NAMES, INDEX_UNITS, smooth_indices
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params
 from .simulate import simulate_unchecked
@@ -156,7 +156,7 @@ def sensitivity(params: Params, design: Design, config: Config, *, wrt: Sequence
     names = _check_wrt(wrt, params)
     resolved = _resolve_mode(mode, len(names), config)
     validate_params(params, n_hinges=config.n_panels)
-    warn_undamped_friction(config, params.friction)
+    warn_undamped_contact(config, params)
     validate_design(design)
     settings = index_smoothing(softmax_temperature, latch_temperature, window_width)
     f = _jitted(config, names, resolved, bool(checkpoint) and resolved == "reverse", False)
@@ -245,7 +245,7 @@ def sensitivity_map(params: Params, config: Config, stiffness: Sequence[float], 
     kk, tt = np.meshgrid(ks, ts, indexing="ij")
     designs = Design(stiffness=jnp.asarray(kk.ravel()), residual_preload=jnp.asarray(tt.ravel()))
     validate_params(params, n_hinges=config.n_panels)
-    warn_undamped_friction(config, params.friction)
+    warn_undamped_contact(config, params)
     validate_design(designs)
     settings = index_smoothing(softmax_temperature, latch_temperature, window_width)
     x = jax.vmap(lambda d: _current(params, d, names))(designs)

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
-from .config import Config, warn_undamped_friction
+from .config import Config, warn_undamped_contact
 from .integrators import AlphaState, GeneralizedAlpha, IterationMatrix
 from .integrators.generalized_alpha import StepProblem
 from .params import Design, InvalidParameterError, Params, validate_design, validate_params, validate_single
@@ -128,7 +128,7 @@ def simulate(params: Params, design: Design, config: Config | None = None, *, ch
         validate_params(params, n_hinges=config.n_panels)
         validate_design(design)
         validate_single(params, design)
-        warn_undamped_friction(config, params.friction)
+        warn_undamped_contact(config, params)
     if softmax_temperature is not None and _is_concrete(softmax_temperature):
         t = float(softmax_temperature)
         if not (t > 0 and t == t and t != float("inf")):

@@ -45,7 +45,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jaxtyping import ArrayLike
 
 from ._version import __version__
-from .config import Config, warn_undamped_friction
+from .config import Config, warn_undamped_contact
 from .indices import FAILED, compute_indices
 from .multihost import gather_strings, is_process_zero, on_process_zero, share
 from .params import FIELD_NDIM, Design, InvalidParameterError, Params, validate_design, validate_params
@@ -329,7 +329,7 @@ def _checked(params: Params, designs: Design, config: Config, chunk_size: int | 
     batched = tuple(batched_fields(params, n))
     validate_params(params, n_hinges=config.n_panels)
     validate_design(designs)
-    warn_undamped_friction(config, params.friction)
+    warn_undamped_contact(config, params)
     if grid_shape is not None and math.prod(grid_shape) != n:
         raise InvalidParameterError(f"grid_shape = {grid_shape!r} does not match the {n} designs")
     devices = tuple(jax.devices() if devices is None else devices)

@@ -20,11 +20,11 @@ _cache = pathlib.Path(os.environ.get("JAXARRAY_TEST_CACHE", pathlib.Path(__file_
 jax.config.update("jax_compilation_cache_dir", str(_cache))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
-#: Test files longest first (cold-cache wall seconds in benchmarks/results/suite_compile.json, AMD machine: 229, 172,
-#: 161, 130, 128, 80, 79, 75, 74, 60, 56, 34; the rest < 22 each), so that pytest-xdist (``--dist loadfile
+#: Test files longest first (cold-cache wall seconds in benchmarks/results/suite_compile.json, AMD machine: 231, 172,
+#: 157, 155, 149, 83, 68, 67, 67, 62, 61, 31; the rest < 23 each), so that pytest-xdist (``--dist loadfile
 #: --no-loadscope-reorder``) hands them out in that order and the short files even out the two workers' ends.
-LONG_FILES = ("test_sensitivity.py", "test_integrator.py", "test_sweep.py", "test_system.py", "test_reproduce.py",
-              "test_nsga2.py", "test_latch_system.py", "test_hierarchical.py", "test_notebooks.py",
+LONG_FILES = ("test_sensitivity.py", "test_sweep.py", "test_system.py", "test_integrator.py", "test_reproduce.py",
+              "test_nsga2.py", "test_latch_system.py", "test_notebooks.py", "test_hierarchical.py",
               "test_distributed.py", "test_robust.py", "test_reliability.py")
 
 

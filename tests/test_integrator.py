@@ -33,8 +33,12 @@ def test_second_order_convergence_against_diffrax():
 
 
 def test_energy_conserved_without_dissipation():
-    """rho_inf = 1, no damping, friction, control or restitution loss: total energy drifts <= 3e-4
-    over a full deployment (both latches engage, with impacts at the clearance joints)."""
+    """rho_inf = 1, no damping, friction, control or restitution loss: total energy drifts <= 1.5e-3 of E0 over a
+    full deployment (both latches engage, with impacts at the clearance joints). The impacts make the drift chaotic:
+    this design's 4.5e-5 (the tests' classic code generator; 3.0e-4 under XLA's default one) is one sample of a
+    spread of 4.5e-5-4.5e-4 over K changed by 1e-12-1e-9 of itself under either generator
+    (``benchmarks/energy_drift_spread.py`` -> ``energy_drift_spread.json``), so the bound is ~3x the spread's top,
+    not the sample's: any change of the compiled program moves the sample within the spread."""
     params = ja.Params().replace(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0,
                                  friction=0.0, attitude_kp=0.0, attitude_kd=0.0)
     config = ja.Config(system="rigid", t_end=1.5, dt=1e-5, rho_inf=1.0)
@@ -43,10 +47,14 @@ def test_energy_conserved_without_dissipation():
     assert np.all(np.isfinite(np.asarray(r.latch_time)))
     energy = np.asarray(r.energy)
     drift = np.max(np.abs(energy - energy[0])) / energy[0]
-    assert drift <= 3e-4, drift  # measured 9.4e-5
-    # The same run with the default dissipation must lose energy (the check can fail).
-    lossy = ja.simulate(ja.Params(), ja.Design(0.5, 2.5 * math.pi), config.replace(rho_inf=0.8))
-    assert float(lossy.energy[-1]) < 0.9 * energy[0]
+    assert drift <= 1.5e-3, drift  # measured 4.5e-5; the round-off spread's largest 4.5e-4
+    # The same program with the default dissipation must lose energy (the check can fail), but for the contact
+    # damping: with it rigid clearance joints fail Newton at rho_inf 1 (1.43 s here, energy_drift_spread.json;
+    # config.CONTACT_RHO_INF_MAX), with friction, latch and cable damping and the controller they run through
+    # (rho_inf_dissipation.json).
+    lossy = ja.simulate(ja.Params().replace(restitution=1.0), ja.Design(0.5, 2.5 * math.pi), config)
+    assert not bool(lossy.failed)
+    assert float(lossy.energy[-1]) < 0.9 * energy[0]  # measured 0.63 E0
 
 
 def test_newton_failure_is_flagged_not_numbers():

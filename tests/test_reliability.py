@@ -276,24 +276,25 @@ def test_ideal_joints_with_an_undamped_integrator_warn_that_their_reactions_grow
         ja.Config(joints="ideal", rho_inf=IDEAL_JOINT_RHO_INF_MAX)
 
 
-def test_rigid_clearance_joints_with_friction_and_an_undamped_integrator_warn():
-    """rho_inf above FRICTION_RHO_INF_MAX with rigid panels, clearance joints and friction: a warning naming the value
-    (the failure itself: benchmarks/rho_inf_friction.py; simulate's path: test_system's first-impacts test); friction
-    off, rho_inf up to the limit, flexible panels and ideal joints (their own warning) stay silent."""
-    from jaxarray.config import FRICTION_RHO_INF_MAX, warn_undamped_friction
+def test_rigid_clearance_joints_with_contact_damping_under_an_undamped_integrator_warn():
+    """rho_inf above CONTACT_RHO_INF_MAX with rigid panels on clearance joints with contact damping (restitution < 1):
+    a warning naming the value (the failure itself: benchmarks/rho_inf_dissipation.py, where friction alone runs
+    through; simulate's path: test_system's first-impacts test); restitution 1 (friction or not), rho_inf up to the
+    limit, flexible panels and ideal joints (their own warning) stay silent."""
+    from jaxarray.config import CONTACT_RHO_INF_MAX, warn_undamped_contact
 
     rigid = ja.Config(system="rigid", rho_inf=1.0)
-    with pytest.warns(UserWarning, match=r"rho_inf = 1.0 with rigid panels on clearance joints with friction"):
-        warn_undamped_friction(rigid, 0.1)
-    with pytest.warns(UserWarning, match="rho_inf = 0.99"):
-        warn_undamped_friction(rigid.replace(rho_inf=0.99), np.array([0.0, 0.2]))  # a batch: any design with friction
+    with pytest.warns(UserWarning, match=r"rho_inf = 1.0 with rigid panels on clearance joints with contact damping"):
+        warn_undamped_contact(rigid, ja.Params())
+    with pytest.warns(UserWarning, match="rho_inf = 0.99"):  # a batch: any design with restitution < 1
+        warn_undamped_contact(rigid.replace(rho_inf=0.99), ja.Params(restitution=np.array([1.0, 0.9])))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        warn_undamped_friction(rigid, 0.0)
-        warn_undamped_friction(rigid, np.zeros(3))
-        warn_undamped_friction(rigid.replace(rho_inf=FRICTION_RHO_INF_MAX), 0.1)
-        warn_undamped_friction(rigid.replace(system="flexible"), 0.1)
-        warn_undamped_friction(ja.Config(system="rigid", joints="ideal", rho_inf=0.95), 0.1)
+        warn_undamped_contact(rigid, ja.Params(restitution=1.0))
+        warn_undamped_contact(rigid, ja.Params(restitution=np.ones(3), friction=np.full(3, 0.2)))
+        warn_undamped_contact(rigid.replace(rho_inf=CONTACT_RHO_INF_MAX), ja.Params())
+        warn_undamped_contact(rigid.replace(system="flexible"), ja.Params())
+        warn_undamped_contact(ja.Config(system="rigid", joints="ideal", rho_inf=0.95), ja.Params())
 
 
 def test_a_stored_results_file_holds_no_code(stored):

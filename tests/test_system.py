@@ -207,7 +207,7 @@ def test_stiff_flexible_panels_follow_rigid_panels_through_the_first_impacts():
     stiff panel's axial wave transit (~20 us at E x 1000), so the peak sees the root's local mass (143 N flexible vs
     250 N rigid, measured at rho_inf 0.8, dt 2e-5)."""
     config = FIRST_IMPACTS.replace(dt=1e-5)
-    with pytest.warns(UserWarning, match="rigid panels on clearance joints with friction"):  # 0.1 s: runs through
+    with pytest.warns(UserWarning, match="rigid panels on clearance joints with contact damping"):  # 0.1 s: it runs
         rigid = ja.simulate(ja.Params(), DESIGN, config.replace(system="rigid"))
     flex = _pair(config, ja.Params().replace(panel_modulus=4e9), ja.Params().replace(panel_modulus=4e12))
     assert not np.any(np.asarray(flex.failed)) and not bool(rigid.failed)
