@@ -6,8 +6,9 @@ The case: rigid panels, clearance joints, no damping, friction, control or resti
 chaotic, so its largest relative energy drift moves with round-off: each row runs the test's own program
 (``simulate``, one design) with K changed by a relative ``dk`` (0 is the test's design). The test's bound must hold
 over this spread under the tests' classic generator and XLA's default one (the README says the suite passes under
-both). Also the test's dissipative counterpart in the same program (the default damping at rho_inf 1 with friction
-off): whether it runs through (``rho_inf_dissipation.json`` has the joints' dissipation case by case).
+both). Also the default dissipation with friction off (so with the contact damping) in the same program: it fails
+Newton, which is why the test's dissipative counterpart takes restitution 1 (``rho_inf_dissipation.json`` has the
+joints' dissipation case by case).
 
     python benchmarks/energy_drift_spread.py --out benchmarks/results/energy_drift_spread.json
 """
@@ -58,7 +59,7 @@ def run_one_generator() -> dict:
                             "drift_min": min(x["drift"] for x in rows), "test_design_drift": rows[0]["drift"]}
     config = ja.Config(system="rigid", t_end=1.5, dt=DTS[0], rho_inf=1.0)
     lossy = ja.simulate(ja.Params().replace(friction=0.0), ja.Design(0.5, 2.5 * math.pi), config)
-    out["lossy"] = {"failed": bool(lossy.failed), "failure_time": float(lossy.failure_time)}
+    out["contact_damping"] = {"failed": bool(lossy.failed), "failure_time": float(lossy.failure_time)}
     return out
 
 
@@ -72,7 +73,7 @@ def main() -> None:
         return
     here = Path(__file__).resolve().parent
     out = {"about": __doc__.splitlines()[0], "case": "rigid, clearance, lossless, rho_inf 1, 1.5 s, "
-           "K = 0.5 (1 + dk), theta_r = 2.5 pi; the test runs dt 1e-5 s", "test_bound": 3e-4, "generators": {}}
+           "K = 0.5 (1 + dk), theta_r = 2.5 pi; the test runs dt 1e-5 s", "generators": {}}
     for name, flag in GENERATORS.items():
         env = dict(os.environ, XLA_FLAGS=flag)
         proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child"], env=env, cwd=here,
@@ -83,8 +84,8 @@ def main() -> None:
             row = res[f"dt{dt:g}"]
             print(f"{name}, dt {dt:g} s: drift {row['drift_min']:.3g}-{row['drift_max']:.3g} "
                   f"(test design {row['test_design_drift']:.3g})", flush=True)
-        print(f"{name}: dissipative run at rho_inf 1: failed {res['lossy']['failed']} at "
-              f"{res['lossy']['failure_time']:.4g} s", flush=True)
+        print(f"{name}: the default dissipation but friction at rho_inf 1: failed {res['contact_damping']['failed']} "
+              f"at {res['contact_damping']['failure_time']:.4g} s", flush=True)
     if args.out:
         from jaxarray.results import write_json
 

@@ -217,12 +217,16 @@ def test_a_short_flexible_sweep_on_two_devices_finishes(tmp_path):
 
 @pytest.mark.parametrize("joints", ["clearance", "ideal"])
 def test_peaks_are_roundoff_sensitive(joints):
-    """Why CHAOS_RTOL and MULTIPLIER_RTOL: a 1e-14 relative change of K moves F_max far above 1e-10."""
+    """Why CHAOS_RTOL and MULTIPLIER_RTOL: relative changes of K of 1e-14-3e-14 move F_max far above 1e-10 (the
+    largest of four: the change of one perturbation alone can be small, 1.15e-10 for 1e-14 with ideal joints under
+    XLA's default code generator). Measured, classic / default generator: ideal joints 1.2e-8-4.4e-8 /
+    1.2e-10-1.4e-8, clearance joints 9.5e-5-4.5e-4 under both."""
     config = CONFIGS["rigid"] if joints == "clearance" else IDEAL["rigid"]
     bound = CHAOS_RTOL if joints == "clearance" else MULTIPLIER_RTOL
     f = [float(ja.compute_indices(ja.simulate(PARAMS, ja.Design(0.3 * (1 + e), 1.5 * math.pi), config),
-                                  PARAMS).max_contact_force) for e in (0.0, 1e-14)]
-    assert 1e-9 < abs(f[1] / f[0] - 1) < bound
+                                  PARAMS).max_contact_force) for e in (0.0, 1e-14, -1e-14, 2e-14, 3e-14)]
+    largest = max(abs(x / f[0] - 1) for x in f[1:])
+    assert 1e-9 < largest < bound, largest
 
 
 def test_designs_do_not_interact_in_a_batch(rigid_sweep):

@@ -120,10 +120,14 @@ def test_latches_engage_at_lock_angles_and_hold_the_static_deflection(deployment
 FIRST_IMPACTS = ja.Config(system="flexible", t_end=0.1, rho_inf=1.0, output_interval=1e-4)
 
 
-def _pair(config, a: ja.Params, b: ja.Params):
-    """Two runs of DESIGN in one program, every Params leaf batched: pairs that differ in any fields compile the
-    same program (the first-impacts and energy tests share the one at dt 1e-5)."""
-    return jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(stack_params(a, b))
+#: Relative changes of K (0: DESIGN itself) whose frictionless energy drifts the time-step check compares.
+ENERGY_PERTURBATIONS = (0.0, 1e-12, -1e-12, 1e-10, -1e-10, 1e-9)
+
+
+def _pair(config, a: ja.Params, b: ja.Params, design: ja.Design = DESIGN):
+    """Two runs of ``design`` in one program, every Params leaf batched: pairs that differ in any fields compile the
+    same program (the first-impacts and energy tests share the one at dt 1e-5), and so do other designs."""
+    return jax.vmap(lambda p: simulate_unchecked(p, design, config))(stack_params(a, b))
 
 
 @pytest.fixture(scope="module")
@@ -134,23 +138,35 @@ def default_energy():
     out = {}
     for dt in (1e-5, 5e-6):
         config = FIRST_IMPACTS.replace(dt=dt)
-        r = _pair(config, *(ja.Params().replace(**(LOSSLESS | {"friction": mu})) for mu in (0.0, 0.1)))
+        pair = [ja.Params().replace(**(LOSSLESS | {"friction": mu})) for mu in (0.0, 0.1)]
+        r = _pair(config, *pair)
         assert not np.any(np.asarray(r.failed))
         scale = momentum_scale(config, r.t[0], r.q[0], ja.Params())
         out[dt] = np.asarray(r.energy)  # (2, n): friction off, on
         out[("L", dt)] = np.asarray(r.angular_momentum) / scale
+        # The frictionless drift of DESIGN with K moved by round-off-sized amounts (the same program: the design is
+        # an argument of the compiled simulate): the impacts make a single drift a sample of a spread.
+        drifts = []
+        for e in ENERGY_PERTURBATIONS:
+            rp = _pair(config, *pair, design=ja.Design(DESIGN.stiffness * (1 + e), DESIGN.residual_preload)) \
+                if e else r
+            en = np.asarray(rp.energy)[0]
+            drifts.append(np.max(np.abs(en - en[0])) / en[0])
+        out[("drift", dt)] = np.array(drifts)
     return out
 
 
 def test_default_system_conserves_energy_to_its_time_step_error(default_energy):
-    """Friction off: the energy drift is time-discretization error, not a modelling one: it falls with the step
-    (measured 9.7e-6 of E0 at dt 1e-5, 3.2e-6 at 5e-6: 3.0x; 3.6x under XLA's default CPU code generator). Not a
-    clean 4x: the journals' impacts last a few steps, and where they fall between steps moves the error. The
+    """Friction off: the energy drift is time-discretization error, not a modelling one: it falls with the step.
+    The impacts make each drift a sample of a spread, so the check compares medians over DESIGN with K moved by
+    1e-12-1e-9 of itself (ENERGY_PERTURBATIONS; one pair of samples fell only 1.7x under XLA's default CPU code
+    generator). Measured, classic / default generator: dt 1e-5 9.6e-6-2.0e-5 / 7.7e-6-1.4e-5 (medians 1.18e-5 /
+    1.10e-5), dt 5e-6 2.6e-6-5.7e-6 / 2.4e-6-8.8e-6 (medians 3.0e-6 / 4.0e-6): 3.9x / 2.75x. Not a clean 4x: the
+    journals' impacts last a few steps, and where they fall between steps moves the error. The
     contact step 2e-5 s is not used here: with rho_inf = 1 and no dissipation an impact at that step can gain
     energy without bound (this pair of runs gained 8.6 E0 there on the AMD machine; one run alone 3.7e-4 there,
     benchmarks/results/verification.json, and 1.6e-4 on the Intel machine), which the default rho_inf = 0.8 damps."""
-    drift = {dt: np.max(np.abs(default_energy[dt][0] - default_energy[dt][0, 0])) / default_energy[dt][0, 0]
-             for dt in (1e-5, 5e-6)}
+    drift = {dt: float(np.median(default_energy[("drift", dt)])) for dt in (1e-5, 5e-6)}
     assert drift[5e-6] < 1e-5, drift
     assert drift[1e-5] / drift[5e-6] > 2.0, drift  # first order would be 2
 
