@@ -31,17 +31,13 @@ GENERATORS = {"classic (the tests')": "--xla_cpu_use_fusion_emitters=false",
               "default (fusion emitters)": "--xla_cpu_use_fusion_emitters=true"}
 
 
-def lossless_params():
-    import jaxarray as ja
-
-    return ja.Params().replace(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0,
-                               friction=0.0, attitude_kp=0.0, attitude_kd=0.0)
-
-
 def run_one_generator() -> dict:
     """Every row under the XLA_FLAGS this process started with, at the test's step and at the contact step."""
     import numpy as np
     from machine import machine_info
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from helpers import LOSSLESS
 
     import jaxarray as ja
 
@@ -51,7 +47,7 @@ def run_one_generator() -> dict:
         config = ja.Config(system="rigid", t_end=1.5, dt=dt, rho_inf=1.0)
         rows = []
         for dk in PERTURBATIONS:
-            r = ja.simulate(lossless_params(), ja.Design(0.5 * (1 + dk), 2.5 * math.pi), config)
+            r = ja.simulate(ja.Params().replace(**LOSSLESS), ja.Design(0.5 * (1 + dk), 2.5 * math.pi), config)
             e = np.asarray(r.energy)
             rows.append({"dk": dk, "drift": float(np.max(np.abs(e - e[0])) / e[0]), "failed": bool(r.failed),
                          "latched": bool(np.all(np.isfinite(np.asarray(r.latch_time))))})

@@ -30,7 +30,7 @@ from machine import machine_info
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from helpers import chain_params, momentum_scale  # noqa: E402
+from helpers import LOSSLESS, chain_params, momentum_scale  # noqa: E402
 
 import jaxarray as ja  # noqa: E402
 from jaxarray.results import write_json  # noqa: E402
@@ -46,8 +46,7 @@ VARIANTS = {"energy": [("correction", 1e-9, 0.0), ("correction", 1e-9, 1e-12), (
 
 
 def energy_case(rule: str, tol: float, dk: float) -> dict:
-    params = ja.Params().replace(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0,
-                                 friction=0.0, attitude_kp=0.0, attitude_kd=0.0)
+    params = ja.Params().replace(**LOSSLESS)
     config = ja.Config(system="rigid", t_end=1.5, dt=1e-5, rho_inf=1.0, newton_stop=rule, newton_stop_tol=tol)
     r = ja.simulate(params, ja.Design(0.5 * (1 + dk), 2.5 * math.pi), config)
     energy = np.asarray(r.energy)

@@ -39,8 +39,7 @@ def test_energy_conserved_without_dissipation():
     spread of 4.5e-5-4.5e-4 over K changed by 1e-12-1e-9 of itself under either generator
     (``benchmarks/energy_drift_spread.py`` -> ``energy_drift_spread.json``), so the bound is ~3x the spread's top,
     not the sample's: any change of the compiled program moves the sample within the spread."""
-    params = ja.Params().replace(panel_damping=0.0, ccl_damping=0.0, latch_damping=0.0, restitution=1.0,
-                                 friction=0.0, attitude_kp=0.0, attitude_kd=0.0)
+    params = ja.Params().replace(**LOSSLESS)
     config = ja.Config(system="rigid", t_end=1.5, dt=1e-5, rho_inf=1.0)
     r = ja.simulate(params, ja.Design(0.5, 2.5 * math.pi), config)
     assert not bool(r.failed)
