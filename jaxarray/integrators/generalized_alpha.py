@@ -316,7 +316,7 @@ class GeneralizedAlpha(eqx.Module):
         # Batched like the state and, under forward-mode AD, with a tangent like it (inf + 0 a is inf), and so is the
         # iteration count: the loop's batching and nonzero-tangent fixpoints then converge in one pass.
         inf = jnp.full_like(state.a[0], jnp.inf) + 0.0 * state.a[0]
-        a0, lam0 = (state.a, state.lam) if state.a_start is None else (state.a_start, state.lam_start)
+        a0, lam0 = (state.a_start, state.lam_start) if self.start == "extrapolated" else (state.a, state.lam)
         start = (a0, lam0, inf, jnp.maximum(state.eta, ETA_FLOOR))
         if self.max_iterations > self.iterations:
             count = jnp.where(inf > 0, 0, 0)  # batched like inf too (zeros_like would not be)
