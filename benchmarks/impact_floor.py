@@ -28,6 +28,7 @@ import numpy as np
 from machine import machine_info
 
 import jaxarray as ja
+from jaxarray.design import design_grid
 from jaxarray.results import write_json
 from jaxarray.simulate import simulate_unchecked
 
@@ -39,7 +40,7 @@ ROUNDOFF = 1e-12
 def summarize(rows: list[dict], default_label: str) -> dict:
     """Per run label other than ``default_label``, per index, the largest and the median change over the designs
     from the default floor's run of the same design (times absolute [s], the rest relative to the default's
-    value); failed runs are left out."""
+    value); failed runs, and relative changes from zero, are left out."""
     base = {(r["stiffness"], r["residual_preload_pi"]): r for r in rows if r["label"] == default_label}
     out = {}
     for label in dict.fromkeys(r["label"] for r in rows):
@@ -53,7 +54,8 @@ def summarize(rows: list[dict], default_label: str) -> dict:
                 if r["label"] != label or b is None or r["failed"] or b["failed"] or not math.isfinite(b[n]):
                     continue
                 scale = 1.0 if n.endswith("_time") else abs(b[n])
-                diffs.append(abs(r[n] - b[n]) / scale)
+                if scale > 0:  # a relative change of a zero value (e.g. no impulse yet in a short run) is undefined
+                    diffs.append(abs(r[n] - b[n]) / scale)
             per[n] = dict(largest=max(diffs), median=float(np.median(diffs))) if diffs else None
         out[label] = per
     return out
@@ -82,8 +84,9 @@ def main() -> None:
             _print_summary(system, entry["change_from_default"], out["default_floor"])
         write_json(args.out, out)
         return
-    k, th = np.meshgrid(np.linspace(0.1, 0.5, 5), np.linspace(0.5, 2.5, 5) * math.pi, indexing="ij")
-    design = ja.Design(jnp.asarray(k.ravel()), jnp.asarray(th.ravel()))
+    grid = design_grid()  # the seed's 5 x 5 box
+    k, th = np.asarray(grid.stiffness), np.asarray(grid.residual_preload)
+    design = ja.Design(jnp.asarray(k), jnp.asarray(th))
     out = dict(machine=machine_info(), t_end=args.t_end, default_floor=default_floor, floors=args.floors, systems={})
     for system in args.system:
         config = ja.Config(system=system, joints="clearance", t_end=args.t_end)
@@ -105,8 +108,8 @@ def main() -> None:
             print(f"{system} {label}: {time.perf_counter() - start:.1f} s, {int(np.sum(failed))} of {len(failed)} "
                   "failed", flush=True)
             for i in range(k.size):
-                rows.append(dict(label=label, floor=floor, stiffness=float(k.ravel()[i]),
-                                 residual_preload_pi=float(th.ravel()[i] / math.pi),
+                rows.append(dict(label=label, floor=floor, stiffness=float(k[i]),
+                                 residual_preload_pi=float(th[i] / math.pi),
                                  failed=bool(failed[i]), failure_time=float(failure_time[i]),
                                  **{n: float(getattr(idx, n)[i]) for n in INDICES}))
         change = summarize(rows, f"{default_floor:g}")

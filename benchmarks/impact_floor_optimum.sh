@@ -12,8 +12,9 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 out="${1:-$root/benchmarks/results/impact_floor_optimum}"
 jaxarray="${JAXARRAY:-$root/.venv/bin/jaxarray}"
+floors="0.001 0.01"  # the default, and ten times it
 mkdir -p "$out"
-for floor in 0.001 0.01; do
+for floor in $floors; do
   dir="$out/floor_$floor"
   "$jaxarray" sweep --system rigid --grid 5x5 --set "impact_velocity_floor=$floor" --out "$dir/sweep" --quiet \
     $( [ -d "$dir/sweep" ] && echo --resume )
@@ -21,7 +22,7 @@ for floor in 0.001 0.01; do
   rm -f "$dir"/optimize/*.png "$dir/optimize/feasible_samples.csv"
 done
 {
-  head -n 1 "$out/floor_0.001/optimize/optimum.csv" | sed 's/^/impact_velocity_floor,/'
-  for floor in 0.001 0.01; do tail -n +2 "$out/floor_$floor/optimize/optimum.csv" | sed "s/^/$floor,/"; done
+  head -n 1 "$out/floor_${floors%% *}/optimize/optimum.csv" | sed 's/^/impact_velocity_floor,/'
+  for floor in $floors; do tail -n +2 "$out/floor_$floor/optimize/optimum.csv" | sed "s/^/$floor,/"; done
 } > "$out/optima.csv"
 cat "$out/optima.csv"
