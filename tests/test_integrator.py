@@ -69,24 +69,24 @@ def test_newton_failure_is_flagged_not_numbers():
 
 def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     """An impact under-resolved by the step can pump energy in without any Newton trouble: rigid panels, clearance
-    joints, no dissipation, dt 1e-4 s (five times the contact step), rho_inf 0.8: the energy rises to 11 E0 within
-    0.2 s (measured; 5.6 E0 in a probe under XLA's default CPU code generator: the impacts amplify round-off). The
-    run is not failed, so only the energy shows it: bit ENERGY_ROSE is set and the indices are kept. The same
-    program's second run, the default (dissipative) parameters, is itself chaotic at this step: its rise ranged over
-    1.1e-5-0.33 of E0 for K changed by 1e-12-1e-10 of itself (measured in a batch of 7; here 1.1e-5 in earlier rounds,
-    2.5e-4 under XLA's default code generator, 1.6e-3 with the extrapolated Newton start), so its bit is checked
-    against its own rise only (that a resolved default run is not flagged: every status-0 assertion on default runs,
-    e.g. test_sensitivity's bounds)."""
+    joints, no dissipation, dt 2e-4 s (ten times the contact step), rho_inf 0.8: the energy rises by 0.95-1.21 E0
+    within 0.2 s (measured over K changed by 0-1e-6 of itself, a batch of 8; 0.95-1.13 under XLA's default code
+    generator). At dt 1e-4 the rise is bimodal under
+    round-off (0.16-0.27 or 9.5-11.5 E0 over the same perturbations), so a clean clone once drew the low branch;
+    at 2e-4 every perturbation gains. The run is not failed, so only the energy shows it: bit ENERGY_ROSE is set
+    and the indices are kept. The same program's second run, the default (dissipative) parameters, may itself be
+    chaotic at this step, so its bit is checked against its own rise only (that a resolved default run is not
+    flagged: every status-0 assertion on default runs, e.g. test_sensitivity's bounds)."""
     from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE
 
-    config = ja.Config(system="rigid", t_end=0.2, dt=1e-4, output_interval=1e-3)
+    config = ja.Config(system="rigid", t_end=0.2, dt=2e-4, output_interval=1e-3)
     params = stack_params(ja.Params().replace(**LOSSLESS), ja.Params())
     r = jax.vmap(lambda p: simulate_unchecked(p, DESIGN, config))(params)
     ind = jax.vmap(lambda x, p: ja.compute_indices(x, p, config))(r, params)
     e = np.asarray(r.energy)
     rise = (e.max(axis=1) - e[:, 0]) / e[:, 0]
     assert not np.any(np.asarray(r.failed))
-    assert rise[0] > 10 * ENERGY_RISE_TOLERANCE, rise
+    assert rise[0] > 5 * ENERGY_RISE_TOLERANCE, rise  # 0.95-1.21 measured (tolerance 0.1)
     assert [bool(s & ENERGY_ROSE) for s in np.asarray(ind.status)] == [True, bool(rise[1] > ENERGY_RISE_TOLERANCE)]
     assert np.isfinite(float(ind.max_contact_force[0]))  # a warning: the numbers stay
     assert "smaller dt" in " ".join(ja.describe_status(int(ind.status[0])))
