@@ -12,7 +12,8 @@ import numpy as np
 from .params import Design, InvalidParameterError
 
 __all__ = ["STIFFNESS_RANGE", "PRELOAD_RANGE", "PRELOAD_RANGE_PI", "LATCH_RANGE", "design_grid", "sobol_designs",
-           "design_to_x", "x_to_design", "distance_between"]
+           "design_to_x", "x_to_design", "distance_between", "ENSEMBLE_PERTURBATIONS", "ensemble_designs",
+           "ensemble_median"]
 
 #: The seed's stiffness range of torsion spring 1 [N m/rad].
 STIFFNESS_RANGE: tuple[float, float] = (0.1, 0.5)
@@ -64,3 +65,29 @@ def x_to_design(x: np.ndarray) -> Design:
 def distance_between(a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
     """Distance of designs ``a`` and ``b`` (K, theta_r/pi) in the box normalized to [0, 1]^2."""
     return float(np.linalg.norm((np.asarray(a) - np.asarray(b)) / (np.asarray(upper) - np.asarray(lower))))
+
+
+#: Members of a round-off ensemble: relative perturbations of K per design [-]. The rigid system's impact peaks
+#: are chaotic (a 1e-14 change of K moves F_max by 1e-4, a 1e-12 change by up to 8 %), so finding 3 and, where
+#: asked (``HierarchicalSettings.verify_members``), the optimization's verification judge the median over these.
+ENSEMBLE_PERTURBATIONS = (0.0, -2e-6, -1e-6, 1e-6, 2e-6)
+
+
+def ensemble_designs(stiffness: np.ndarray, residual_preload: np.ndarray,
+                     perturbations: tuple[float, ...] = ENSEMBLE_PERTURBATIONS) -> tuple[np.ndarray, np.ndarray]:
+    """Each design repeated once per member, its K scaled by ``1 + eps`` (design-major)."""
+    k = np.asarray(stiffness, float)[:, None] * (1.0 + np.asarray(perturbations, float))[None, :]
+    t = np.repeat(np.asarray(residual_preload, float)[:, None], len(perturbations), axis=1)
+    return k.ravel(), t.ravel()
+
+
+def ensemble_median(values: np.ndarray, n_members: int) -> np.ndarray:
+    """Median over each design's ensemble members (NaN members ignored; NaN where all are) of a design-major
+    array."""
+    v = np.asarray(values, float).reshape(-1, n_members)
+    out = np.full(v.shape[0], np.nan)
+    for i, row in enumerate(v):
+        row = row[~np.isnan(row)]
+        if row.size:
+            out[i] = np.median(row)
+    return out

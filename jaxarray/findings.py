@@ -13,10 +13,11 @@ import math
 import numpy as np
 from scipy.stats import spearmanr
 
+from .design import ENSEMBLE_PERTURBATIONS
 from .results import SweepResult
 
 __all__ = ["FINDINGS", "check", "check_optima", "spearman", "monotone_fraction", "driving_torque", "ccl_unsettled",
-           "ENSEMBLE_PERTURBATIONS", "ensemble_designs", "ensemble_median", "latch_and_later_peaks"]
+           "latch_and_later_peaks"]
 
 SYSTEMS = ("flexible", "rigid")
 
@@ -36,26 +37,6 @@ def spearman(x: np.ndarray, y: np.ndarray) -> float:
     if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
         return float("nan")
     return float(spearmanr(x[ok], y[ok]).statistic)
-
-
-#: Members of the finding-3 ensemble: relative perturbations of K per design [-]. Rigid F_max is
-#: chaotic (a 1e-14 change of K moves it by 1e-4), so finding 3 is judged on the median over these.
-ENSEMBLE_PERTURBATIONS = (0.0, -2e-6, -1e-6, 1e-6, 2e-6)
-
-
-def ensemble_designs(stiffness: np.ndarray, residual_preload: np.ndarray,
-                     perturbations: tuple[float, ...] = ENSEMBLE_PERTURBATIONS) -> tuple[np.ndarray, np.ndarray]:
-    """Each design repeated once per member, its K scaled by ``1 + eps`` (design-major)."""
-    k = np.asarray(stiffness, float)[:, None] * (1.0 + np.asarray(perturbations, float))[None, :]
-    t = np.repeat(np.asarray(residual_preload, float)[:, None], len(perturbations), axis=1)
-    return k.ravel(), t.ravel()
-
-
-def ensemble_median(values: np.ndarray, n_members: int) -> np.ndarray:
-    """Median over each design's ensemble members (NaN members ignored) of a design-major array."""
-    v = np.asarray(values, float).reshape(-1, n_members)
-    with np.errstate(all="ignore"):
-        return np.array([_median(row) if np.isfinite(row).any() else np.nan for row in v])
 
 
 def monotone_fraction(grid: np.ndarray, decreasing: bool) -> float:
@@ -112,8 +93,8 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
     """Criterion and numbers of finding 1-8 for sweeps ``res`` (by system) over one grid; finding 8 needs
     ``optima``: system -> {"x": (K [N m/rad], theta_r [pi rad]), "lower": ..., "upper": ...} (the design box).
     fmax_median: finding 3's chaos-robust F_max of the rigid grid designs, the median over an ensemble of
-    runs with K perturbed by :data:`ENSEMBLE_PERTURBATIONS` (:func:`ensemble_median`); without it the
-    single runs' F_max is used (and the numbers say so)."""
+    runs with K perturbed by :data:`jaxarray.design.ENSEMBLE_PERTURBATIONS`
+    (:func:`jaxarray.design.ensemble_median`); without it the single runs' F_max is used (and the numbers say so)."""
     if finding == 8:
         return check_optima(optima) | {"text": FINDINGS[8]}
     f, r = res.get("flexible"), res.get("rigid")

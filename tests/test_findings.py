@@ -123,7 +123,7 @@ def test_ccl_unsettled_is_the_rms_about_the_final_value():
 
 
 def test_finding_3_criterion_on_the_ensemble_median():
-    from jaxarray.findings import ENSEMBLE_PERTURBATIONS, ensemble_designs, ensemble_median
+    from jaxarray.design import ENSEMBLE_PERTURBATIONS, ensemble_designs, ensemble_median
 
     worst = int(np.argmin(TORQUE))           # K = 0.1, theta_r = 0.5 pi: inside the seed's region
     fm = 1000.0 + 100.0 * np.sin(3 * TORQUE)  # not monotone in K theta_r

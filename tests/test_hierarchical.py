@@ -221,6 +221,45 @@ def test_refinement_adds_the_verified_designs_until_the_errors_drop():
     assert min(errors[1:]) < errors[0]
 
 
+def test_verification_ensemble_judges_the_median_of_each_index():
+    """verify_members = 5: every verified design runs five times, K scaled by 1 + ENSEMBLE_PERTURBATIONS (design
+    by design), and each index is the members' median, so one wild member (a chaotic impact peak, +1000 N here)
+    and one failed member move nothing; a design fails only where every member failed."""
+    from jaxarray.design import ENSEMBLE_PERTURBATIONS
+
+    def run(fail_all: bool):
+        seen = []
+
+        def simulate(x, number):
+            x = np.asarray(x)
+            seen.append(x)
+            y, status = _truth(x), np.zeros(len(x), int)
+            y["max_contact_force"][4::5] += 1000.0  # the +2e-6 member of each design
+            failed = np.arange(5) if fail_all else np.array([0])  # members of the first design
+            for v in y.values():
+                v[failed] = np.nan
+            status[failed] = 1
+            return y, status
+
+        settings = HierarchicalSettings(latch_range=(0.8, 1.6), max_rounds=1, verify_members=5, **FAST)
+        return seen, optimize_design(_fake_sweep(), settings, simulate=simulate, progress=False).final.verification
+
+    seen, v = run(fail_all=False)
+    (x,) = seen
+    assert len(x) == 5 * len(v.x)
+    np.testing.assert_allclose(x[:, 0].reshape(-1, 5) / v.x[:, :1] - 1.0, np.tile(ENSEMBLE_PERTURBATIONS,
+                                                                                   (len(v.x), 1)), atol=1e-15)
+    np.testing.assert_array_equal(x[:, 1].reshape(-1, 5), np.repeat(v.x[:, 1:], 5, axis=1))
+    truth = _truth(v.x)
+    for name in INDEX_NAMES:  # the median of members 2e-6 apart: the truth at x to ~1e-6
+        np.testing.assert_allclose(v.simulated[name], truth[name], rtol=3e-6)
+    assert np.all(v.status == 0)
+    _, v = run(fail_all=True)
+    assert v.status[0] & 1 and np.all(v.status[1:] == 0) and np.isnan(v.simulated["latch_time"][0])
+    with pytest.raises(ValueError, match="verify_members must be 1-5"):
+        HierarchicalSettings(verify_members=6)
+
+
 def test_files_and_figures(pipeline, tmp_path):
     _, _, settings, opt = pipeline
     ref = {"system": "flexible", "optimum": {"x": [0.2, 1.5]}}
@@ -304,6 +343,7 @@ def test_cli_optimize_end_to_end(small_sweep, tmp_path, capsys):
     (["--objectives", "max_contact_force,speed", "--weights", "1,1"], "objectives must be distinct names"),
     (["--latch-range", "3", "2"], "latch_range"),
     (["--population", "7"], "population_size must be even"),
+    (["--verify-members", "6"], "verify_members must be 1-5"),
 ])
 def test_cli_optimize_rejects_bad_input(small_sweep, tmp_path, capsys, extra, message):
     assert main(["optimize", "--sweep", str(small_sweep), "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2

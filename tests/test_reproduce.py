@@ -105,7 +105,8 @@ def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
     assert rows["latch_time [s]"][1] == pytest.approx(float(ind.latch_time), abs=2 * config.dt)
     # With the calibrated latch (free play) a rigid run rattles in the play after latching, and the impacts
     # amplify round-off: the same design in two compiled programs differs by up to 2.0 % in the impulse sum
-    # (measured on the quick preview); F_max of the clearance joints is a chaotic impact peak (5.7 % there).
+    # (measured on the quick preview); F_max of the clearance joints is a chaotic impact peak (5.7 % there). The
+    # table's column is the median over the rigid verification's five round-off members, this run one sample.
     assert rows["impulse_sum [N s]"][1] == pytest.approx(float(ind.impulse_sum), rel=5e-2)
     assert rows["max_contact_force [N]"][1] == pytest.approx(float(ind.max_contact_force), rel=0.1)
     lo, hi = OPT.latch_range
@@ -122,6 +123,7 @@ def test_the_held_out_and_refinement_stages_ran(study):
         assert len(errors[system]["Sobol"]["latch_time"]) == SETTINGS.n_fresh
         summary = json.loads((study / "optimize" / system / "optimization.json").read_text())
         assert summary["rounds_used"] == 2 and not summary["converged"]  # the tolerance is unreachable
+        assert summary["settings"]["verify_members"] == {"flexible": 1, "rigid": 5}[system]
         r1, r2 = summary["rounds"]
         assert r2["training_designs"] > r1["training_designs"]  # round 1's verified designs joined the fit
 
@@ -185,3 +187,10 @@ def test_bad_input_is_named_before_anything_runs(tmp_path, capsys, args, message
     assert main(["reproduce", "--quick", "--out", str(tmp_path / "x"), "--quiet", *args]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x" / "sweeps").exists()
+
+
+def test_rigid_verify_members_are_checked_with_the_settings():
+    assert SETTINGS.optimization_settings("rigid").verify_members == 5
+    assert SETTINGS.optimization_settings("flexible") == OPT
+    with pytest.raises(ValueError, match="verify_members must be 1-5"):
+        StudySettings(rigid_verify_members=6)

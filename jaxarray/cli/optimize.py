@@ -71,6 +71,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     metavar="E", help="surrogate evaluations per ASA chain (default: %(default)s)")
     op.add_argument("--verify", type=count("verify", 0), default=d.n_verify, metavar="N",
                     help="Pareto designs re-simulated besides the chosen ones (default: %(default)s)")
+    op.add_argument("--verify-members", type=count("verify-members"), default=d.verify_members, metavar="M",
+                    help="runs per verified design, K scaled by 1 + (0, -2e-6, -1e-6, 1e-6, 2e-6) for the first M, "
+                         "judged and refined on each index's median: for the rigid system's chaotic impact peaks "
+                         "(1-5; default: %(default)s, the design alone)")
     op.add_argument("--no-verify", action="store_true", help="skip the full-model verification (one round)")
     op.add_argument("--tolerance", type=number("tolerance"), default=d.tolerance, metavar="TOL",
                     help="largest accepted surrogate error at the verified designs (default: %(default)s)")
@@ -104,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             ts_weight_factors=tuple(args.ts_weight_factors), asa_chains=args.asa_chains,
             asa_evaluations=args.asa_evaluations, population_size=args.population, generations=args.generations,
             n_verify=args.verify, tolerance=args.tolerance, max_rounds=1 if args.no_verify else args.max_rounds,
-            seed=args.seed)
+            seed=args.seed, verify_members=args.verify_members)
         check_writable(args.out, "--out", folder=True)
     try:
         result = load_sweep(args.sweep)

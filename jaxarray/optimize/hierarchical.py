@@ -44,8 +44,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..design import distance_between, x_to_design
-from ..indices import INDEX_NAMES
+from ..design import ENSEMBLE_PERTURBATIONS, distance_between, ensemble_designs, ensemble_median, x_to_design
+from ..indices import FAILED, INDEX_NAMES
 from ..results import SweepResult
 from ..surrogate import RBFSurrogate, design_inputs, fit_rbf
 from .asa import asa_minimize
@@ -487,10 +487,25 @@ def _verify(surrogates, front, region, choices, data, settings, simulate, number
         extra = spread_indices(np.concatenate([x, fx]), missing, start=range(len(x)))
         x = np.concatenate([x, np.concatenate([x, fx])[extra]])
         roles += ["region"] * len(extra)
-    simulated, status = simulate(x, number)
+    simulated, status = _simulate_members(simulate, x, number, settings.verify_members)
     predicted = _predict(surrogates, x)
     ok = (data.status & 1) == 0
     span = {k: float(np.nanmax(data.y[k][ok]) - np.nanmin(data.y[k][ok])) for k in predicted}
     rel, scaled = verification_errors(predicted, simulated, span)
     checked = tuple(dict.fromkeys(("latch_time",) + tuple(settings.objectives)))
     return Verification(x, roles, predicted, simulated, rel, scaled, status, checked)
+
+
+def _simulate_members(simulate: Simulator, x: np.ndarray, number: int,
+                      members: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """``simulate(x, number)``, or with ``members > 1`` every design run ``members`` times, K scaled by the round-off
+    perturbations of :data:`jaxarray.design.ENSEMBLE_PERTURBATIONS`, and each index the median over its runs (NaN
+    runs left out). Status: a design failed only where all its runs failed; the other bits of any run are kept."""
+    if members == 1:
+        return simulate(x, number)
+    k, t = ensemble_designs(x[:, 0], x[:, 1], ENSEMBLE_PERTURBATIONS[:members])
+    runs, status = simulate(np.stack([k, t], axis=1), number)
+    status = np.asarray(status).astype(np.int64).reshape(-1, members)
+    failed = np.bitwise_and.reduce(status & FAILED, axis=1)
+    others = np.bitwise_or.reduce(status & ~FAILED, axis=1)
+    return {name: ensemble_median(v, members) for name, v in runs.items()}, failed | others

@@ -9,7 +9,7 @@ import dataclasses
 import math
 from typing import Any
 
-from ..design import LATCH_RANGE
+from ..design import ENSEMBLE_PERTURBATIONS, LATCH_RANGE
 from ..indices import INDEX_NAMES
 
 __all__ = ["OBJECTIVES", "CHECKED", "HierarchicalSettings"]
@@ -36,6 +36,11 @@ class HierarchicalSettings:
         generations: NSGA-II (seed: 60, 100). n_verify: Pareto designs re-simulated besides the chosen
         ones. tolerance: largest accepted verification error (seed accepts 15 %). max_rounds: rounds of
         refinement at most. outlier_z, outlier_rel: gross-error rejection thresholds. seed: PRNG seed.
+    verify_members: runs per verified design, K scaled by ``1 + eps`` for the first ``verify_members`` entries of
+        :data:`jaxarray.design.ENSEMBLE_PERTURBATIONS` (1, the default: the design alone); the verification
+        judges, and the refinement trains on, each index's median over them. The rigid system's impact peaks are
+        chaotic: a 1e-12 change of K moves a single run's F_max, T_s and I_sum by up to 7.9 %, 0.02 s and 1.3 %
+        (``benchmarks/results/impact_floor.json``), which a single verification run passes on to the next round.
     """
 
     latch_range: tuple[float, float] = LATCH_RANGE
@@ -52,6 +57,7 @@ class HierarchicalSettings:
     outlier_z: float = 3.5
     outlier_rel: float = 0.10
     seed: int = 0
+    verify_members: int = 1
 
     def __post_init__(self):
         lo, hi = (float(v) for v in self.latch_range)
@@ -76,6 +82,8 @@ class HierarchicalSettings:
         for name in ("generations", "n_verify"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 1 <= int(self.verify_members) <= len(ENSEMBLE_PERTURBATIONS):
+            raise ValueError(f"verify_members must be 1-{len(ENSEMBLE_PERTURBATIONS)}, got {self.verify_members}")
         for name in ("tolerance", "outlier_z", "outlier_rel"):
             if not (float(getattr(self, name)) > 0):
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")

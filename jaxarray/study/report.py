@@ -119,7 +119,9 @@ def study_report(study: Any) -> tuple[str, dict[str, Any]]:
             f"{s.optimization.asa_chains} chains × {s.optimization.asa_evaluations} evaluations; NSGA-II population "
             f"{s.optimization.population_size}, {s.optimization.generations} generations; {s.optimization.n_verify} "
             f"verified Pareto designs; tolerance {pct(s.optimization.tolerance)}; at most {s.optimization.max_rounds} "
-            "round(s)", ""]
+            f"round(s); each verified design run {s.optimization_settings('flexible').verify_members} (flexible) and "
+            f"{s.optimization_settings('rigid').verify_members} (rigid) time(s), K perturbed by round-off amounts, "
+            "judged on the median", ""]
     out += ["## Findings of the seed (MODEL.md §6) in our model", "",
             "| # | finding | holds here? | numbers | figures |", "|---|---|---|---|---|"]
     for item in findings:

@@ -37,8 +37,16 @@ import numpy as np
 
 from .._version import __version__
 from ..config import Config
-from ..design import PRELOAD_RANGE, STIFFNESS_RANGE, design_grid, sobol_designs
-from ..findings import ENSEMBLE_PERTURBATIONS, check, ensemble_designs, ensemble_median
+from ..design import (
+    ENSEMBLE_PERTURBATIONS,
+    PRELOAD_RANGE,
+    STIFFNESS_RANGE,
+    design_grid,
+    ensemble_designs,
+    ensemble_median,
+    sobol_designs,
+)
+from ..findings import check
 from ..optimize.archive import ArchiveError, load_optimization_archive, save_optimization_archive
 from ..optimize.hierarchical import HierarchicalSettings, Optimization, optimize_design, verification_simulator
 from ..optimize.report import fit_targets, optimization_summary, save_optimization
@@ -76,7 +84,11 @@ class StudySettings:
     chunking it was started with); pad_to_chunk: pad the held-out and verification stages to chunk_size, so
     that they run the program compiled for the ensemble / the first of them instead of compiling their own
     sizes (pays where compiling costs more than simulating the padding: short horizons, as in the tests;
-    not part of the fingerprint either); quick: the coarse preview.
+    not part of the fingerprint either); quick: the coarse preview; rigid_verify_members: runs per verified
+    design of the rigid system (:attr:`HierarchicalSettings.verify_members` there; default all five of
+    :data:`jaxarray.design.ENSEMBLE_PERTURBATIONS`, the ensemble of finding 3): its impact peaks are chaotic, so its
+    verification and refinement use each index's median over them; the flexible system's, whose indices are not
+    chaotic, takes ``optimization.verify_members``.
     """
 
     grid: tuple[int, int] = (5, 5)
@@ -90,6 +102,7 @@ class StudySettings:
     chunk_size: int | None = None
     pad_to_chunk: bool = False
     quick: bool = False
+    rigid_verify_members: int = len(ENSEMBLE_PERTURBATIONS)
 
     def __post_init__(self):
         if len(self.grid) != 2 or min(self.grid) < 2:
@@ -106,6 +119,7 @@ class StudySettings:
             raise ValueError(f"chunk_size must be >= 1, got {self.chunk_size}")
         if self.pad_to_chunk and self.chunk_size is None:
             raise ValueError("pad_to_chunk needs a chunk_size")
+        self.optimization_settings("rigid")  # refuses a rigid_verify_members the optimization does not take
 
     @classmethod
     def quick_preview(cls, **changes: Any) -> StudySettings:
@@ -136,6 +150,12 @@ class StudySettings:
         if "optimization" in values:
             values["optimization"] = HierarchicalSettings.from_dict(values["optimization"])
         return cls(**values)
+
+    def optimization_settings(self, system: str) -> HierarchicalSettings:
+        """The hierarchical optimization's settings for ``system`` (the rigid one with ``rigid_verify_members``)."""
+        if system == "rigid":
+            return dataclasses.replace(self.optimization, verify_members=self.rigid_verify_members)
+        return self.optimization
 
     @property
     def stage_chunk_size(self) -> int | None:
@@ -264,7 +284,7 @@ class Study:
 
     def ensemble(self) -> SweepResult:
         """Finding 3's ensemble (stage ``ensemble_rigid``): every rigid grid design once per member of
-        :data:`jaxarray.findings.ENSEMBLE_PERTURBATIONS`, its K scaled by ``1 + eps`` (design-major)."""
+        :data:`jaxarray.design.ENSEMBLE_PERTURBATIONS`, its K scaled by ``1 + eps`` (design-major)."""
         s = self.settings
         where = self.out / "ensemble" / "rigid"
 
@@ -304,7 +324,7 @@ class Study:
                 reference = optimization_summary(self.optimization("flexible"))
             s = self.settings
             simulate = verification_simulator(result, where / "verify", self.progress, chunk_size=s.stage_chunk_size)
-            opt = optimize_design(result, s.optimization, simulate=simulate, progress=self.progress,
+            opt = optimize_design(result, s.optimization_settings(system), simulate=simulate, progress=self.progress,
                                   log=lambda line: self.log(f"optimize {system}: {line}"))
             save_optimization(where, opt, reference)
             save_optimization_archive(archive, opt)
@@ -312,7 +332,7 @@ class Study:
 
         def load():
             opt = load_optimization_archive(archive)
-            expected = (system, self.config(system).joints, self.settings.optimization)
+            expected = (system, self.config(system).joints, self.settings.optimization_settings(system))
             if (opt.system, opt.joints, opt.settings) != expected:
                 raise ArchiveError(f"{archive}: holds another optimization ({opt.system}/{opt.joints})")
             return opt
