@@ -131,7 +131,8 @@ def test_committed_rigid_sweep_latch_time():
     y = np.array([float(r["latch_time [s]"]) for r in rows])
     s = fit_rbf(x, y, name="latch_time")
     loo = np.abs(np.asarray(s.loo_errors)) / np.abs(y)
-    # Measured (calibrated defaults, the study rerun at 2b1bf2f): LOO median relative error 0.16 % (max 1.7 %);
-    # chosen width 1.5, regularization 1e-8, so the fit smooths slightly: training-point relative error 3.7e-4.
+    # Measured (calibrated defaults, the study reruns at 2b1bf2f and 7b2ecb5): LOO median relative error 0.16 %
+    # (max 1.7 %); chosen width 1.5, regularization 1e-8, so the fit smooths slightly: training-point relative
+    # error 3.7e-4.
     assert np.median(loo) < 5e-3 and np.max(loo) < 5e-2
     assert np.max(relative_errors(s, x, y)) < 1.2e-3
