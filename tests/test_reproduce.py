@@ -27,15 +27,16 @@ SEED_ARTIFACTS = [f"fig{k:02d}" for k in range(8, 20)] + ["table2", "table3", "t
 #: 0.22-0.25 s at the corners, measured; the rigid panels settle at once in that band, T_s = 0); 2 held-out
 #: Sobol designs (the fresh stage runs) and 2 rounds with a tolerance no surrogate meets, so the refinement
 #: round runs too; the held-out and verification stages padded to the chunk of 4, so they reuse the
-#: ensemble's and the first held-out stage's programs. The real `reproduce --quick` is the README's first
-#: command and runs with `-m slow` (test_quick_preview_runs_end_to_end).
+#: ensemble's and the first held-out stage's programs; two runs per verified rigid design (the study's default,
+#: five, took this module's setup from 134 s to 182 s in CI; test_hierarchical checks the medians). The real
+#: `reproduce --quick` is the README's first command and runs with `-m slow` (test_quick_preview_runs_end_to_end).
 PARAMS = ja.Params(lock_angle=(0.1 * math.pi, 0.2 * math.pi), impulse_window=0.2, settle_tolerance=0.03,
                    panel_damping=2e-2, latch_free_play=0.005)
 OPT = HierarchicalSettings(latch_range=(0.7, 0.95), asa_chains=4, asa_evaluations=200, population_size=16,
                            generations=10, n_verify=1, tolerance=1e-6, max_rounds=2, ts_weight_factors=(1.0, 4.0))
 SETTINGS = StudySettings(grid=(2, 2), stiffness_range=(0.3, 0.5), preload_range=(1.5 * math.pi, 2.5 * math.pi),
                          t_end=1.6, n_fresh=2, optimization=OPT, example_design=(0.4, 2.0 * math.pi),
-                         series_stiffness=(0.3, 0.5), chunk_size=4, pad_to_chunk=True)
+                         series_stiffness=(0.3, 0.5), chunk_size=4, pad_to_chunk=True, rigid_verify_members=2)
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +107,7 @@ def test_table_2_matches_a_fresh_simulation_of_the_rigid_optimum(study):
     # With the calibrated latch (free play) a rigid run rattles in the play after latching, and the impacts
     # amplify round-off: the same design in two compiled programs differs by up to 2.0 % in the impulse sum
     # (measured on the quick preview); F_max of the clearance joints is a chaotic impact peak (5.7 % there). The
-    # table's column is the median over the rigid verification's five round-off members, this run one sample.
+    # table's column is the median over the rigid verification's round-off members, this run one sample.
     assert rows["impulse_sum [N s]"][1] == pytest.approx(float(ind.impulse_sum), rel=5e-2)
     assert rows["max_contact_force [N]"][1] == pytest.approx(float(ind.max_contact_force), rel=0.1)
     lo, hi = OPT.latch_range
@@ -123,7 +124,7 @@ def test_the_held_out_and_refinement_stages_ran(study):
         assert len(errors[system]["Sobol"]["latch_time"]) == SETTINGS.n_fresh
         summary = json.loads((study / "optimize" / system / "optimization.json").read_text())
         assert summary["rounds_used"] == 2 and not summary["converged"]  # the tolerance is unreachable
-        assert summary["settings"]["verify_members"] == {"flexible": 1, "rigid": 5}[system]
+        assert summary["settings"]["verify_members"] == {"flexible": 1, "rigid": 2}[system]
         r1, r2 = summary["rounds"]
         assert r2["training_designs"] > r1["training_designs"]  # round 1's verified designs joined the fit
 
@@ -190,7 +191,8 @@ def test_bad_input_is_named_before_anything_runs(tmp_path, capsys, args, message
 
 
 def test_rigid_verify_members_are_checked_with_the_settings():
-    assert SETTINGS.optimization_settings("rigid").verify_members == 5
+    assert StudySettings().optimization_settings("rigid").verify_members == 5  # the study's default
+    assert SETTINGS.optimization_settings("rigid").verify_members == 2
     assert SETTINGS.optimization_settings("flexible") == OPT
     with pytest.raises(ValueError, match="verify_members must be 1-5"):
         StudySettings(rigid_verify_members=6)
