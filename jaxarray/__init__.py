@@ -10,6 +10,9 @@ import importlib
 
 import jax
 
+from . import xla_flags
+
+xla_flags.apply()
 jax.config.update("jax_enable_x64", True)
 
 from ._version import __version__  # noqa: E402

@@ -76,8 +76,9 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     at 2e-4 every perturbation gains. The run is not failed, so only the energy shows it: bit ENERGY_ROSE is set
     and the indices are kept. The same program's second run, the default (dissipative) parameters, may itself be
     chaotic at this step, so its bit is checked against its own rise only (that a resolved default run is not
-    flagged: every status-0 assertion on default runs, e.g. test_sensitivity's bounds)."""
-    from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE
+    flagged: every status-0 assertion on default runs, e.g. test_sensitivity's bounds); under jaxarray's XLA options
+    (jaxarray.xla_flags) it diverges at 0.058 s, and a failed run carries FAILED, not ENERGY_ROSE."""
+    from jaxarray.indices import ENERGY_RISE_TOLERANCE, ENERGY_ROSE, FAILED
 
     config = ja.Config(system="rigid", t_end=0.2, dt=2e-4, output_interval=1e-3)
     params = stack_params(ja.Params().replace(**LOSSLESS), ja.Params())
@@ -85,9 +86,12 @@ def test_an_energy_gain_is_flagged_and_the_numbers_kept():
     ind = jax.vmap(lambda x, p: ja.compute_indices(x, p, config))(r, params)
     e = np.asarray(r.energy)
     rise = (e.max(axis=1) - e[:, 0]) / e[:, 0]
-    assert not np.any(np.asarray(r.failed))
+    failed = np.asarray(r.failed)
+    assert not failed[0]
     assert rise[0] > 5 * ENERGY_RISE_TOLERANCE, rise  # 0.95-1.21 measured (tolerance 0.1)
-    assert [bool(s & ENERGY_ROSE) for s in np.asarray(ind.status)] == [True, bool(rise[1] > ENERGY_RISE_TOLERANCE)]
+    status = [int(s) for s in np.asarray(ind.status)]
+    assert [bool(s & FAILED) for s in status] == failed.tolist()
+    assert [bool(s & ENERGY_ROSE) for s in status] == [True, bool(rise[1] > ENERGY_RISE_TOLERANCE and not failed[1])]
     assert np.isfinite(float(ind.max_contact_force[0]))  # a warning: the numbers stay
     assert "smaller dt" in " ".join(ja.describe_status(int(ind.status[0])))
 
