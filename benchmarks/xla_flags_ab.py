@@ -89,7 +89,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5, help="timed runs per side, interleaved (default 5)")
     ap.add_argument("--out", default=None, help="write the figures as JSON")
     args = ap.parse_args()
-    machine = machine_info()
+    machine = machine_info(caller_xla_flags=CALLER_XLA_FLAGS)
     rows = []
     for case in args.only:
         for batch in args.batch:
