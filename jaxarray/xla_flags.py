@@ -14,14 +14,21 @@ each (the refresh loop, which calls LAPACK, stays a loop of kernels). Measured (
 :func:`apply` adds to ``XLA_FLAGS`` what the user has not set there already (an option the user names is kept
 as given); ``JAXARRAY_XLA_FLAGS=0`` leaves ``XLA_FLAGS`` alone. XLA reads its flags once, when JAX starts its
 first backend, so importing jaxarray after a JAX computation has run changes nothing in that process and warns.
+XLA aborts the process on a flag it does not know, and the YNNPACK option is experimental, so the options are
+set only for the jaxlib releases they were checked on (:data:`CHECKED_JAXLIB`); with another jaxlib XLA keeps its
+defaults until that release is checked (``benchmarks/xla_flags_ab.py``, ``tests/test_xla_flags.py``).
 """
 
 from __future__ import annotations
 
 import os
 import warnings
+from importlib import metadata
 
-__all__ = ["CPU_OPTIONS", "SMALL_LOOP_BYTES", "apply", "with_cpu_options"]
+__all__ = ["CHECKED_JAXLIB", "CPU_OPTIONS", "SMALL_LOOP_BYTES", "apply", "checked_jaxlib", "with_cpu_options"]
+
+#: jaxlib (major, minor) releases whose XLA knows both options and was measured with them.
+CHECKED_JAXLIB = ((0, 10),)
 
 #: Largest bytes a while loop's body may access for XLA's CPU compiler to emit the loop as one kernel.
 SMALL_LOOP_BYTES = 1 << 30
@@ -48,10 +55,25 @@ def with_cpu_options(flags: str) -> str:
     return " ".join(tokens)
 
 
+def checked_jaxlib(version: str) -> bool:
+    """Whether jaxlib ``version`` (e.g. ``"0.10.2"``) is one of :data:`CHECKED_JAXLIB`."""
+    try:
+        major, minor = (int(part) for part in version.split(".")[:2])
+    except ValueError:
+        return False
+    return (major, minor) in CHECKED_JAXLIB
+
+
 def apply() -> bool:
-    """Add :data:`CPU_OPTIONS` to ``XLA_FLAGS`` (unless ``JAXARRAY_XLA_FLAGS=0``); True if ``XLA_FLAGS`` changed.
-    Warns (RuntimeWarning) when it changed but a JAX backend has already started, which will not read it."""
+    """Add :data:`CPU_OPTIONS` to ``XLA_FLAGS`` (unless ``JAXARRAY_XLA_FLAGS=0`` or the installed jaxlib is not one of
+    :data:`CHECKED_JAXLIB`); True if ``XLA_FLAGS`` changed. Warns (RuntimeWarning) when it changed but a JAX backend
+    has already started, which will not read it."""
     if os.environ.get("JAXARRAY_XLA_FLAGS", "1") == "0":
+        return False
+    try:
+        if not checked_jaxlib(metadata.version("jaxlib")):
+            return False
+    except metadata.PackageNotFoundError:
         return False
     before = os.environ.get("XLA_FLAGS", "")
     after = with_cpu_options(before)

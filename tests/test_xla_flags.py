@@ -1,6 +1,7 @@
 """jaxarray's XLA CPU options (jaxarray.xla_flags): merged into XLA_FLAGS without overriding the user's, and in
 effect: the simulate program's output and step loops compile to single kernels (XLA's small-call regions)."""
 
+import importlib.metadata
 import math
 import os
 import re
@@ -30,6 +31,13 @@ def test_the_users_own_values_are_kept():
     assert xla_flags.with_cpu_options(mine) == mine
     once = xla_flags.with_cpu_options("--xla_cpu_use_fusion_emitters=false")
     assert xla_flags.with_cpu_options(once) == once  # idempotent
+
+
+def test_only_checked_jaxlib_releases_get_the_options():
+    """XLA aborts on a flag it does not know: other releases keep XLA's defaults."""
+    assert xla_flags.checked_jaxlib("0.10.2") and xla_flags.checked_jaxlib("0.10.0.dev20261201")
+    assert not any(xla_flags.checked_jaxlib(v) for v in ("0.11.0", "0.9.9", "1.0", "unknown"))
+    assert xla_flags.checked_jaxlib(importlib.metadata.version("jaxlib"))  # the suite runs on a checked release
 
 
 def test_apply_sets_nothing_when_opted_out_or_already_set_and_warns_after_the_backend_started(monkeypatch):
