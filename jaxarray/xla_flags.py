@@ -80,9 +80,11 @@ def apply() -> bool:
     if after == before:
         return False
     os.environ["XLA_FLAGS"] = after
-    from jax._src import xla_bridge
-
-    if xla_bridge.backends_are_initialized():
+    try:  # JAX's own (private) record of started backends; without it, no warning
+        from jax._src.xla_bridge import backends_are_initialized
+    except ImportError:
+        return True
+    if backends_are_initialized():
         warnings.warn("jaxarray sets XLA_FLAGS for faster stepping loops on CPU, but a JAX backend has already "
                       "started in this process and XLA reads its flags only once: import jaxarray before the first "
                       "JAX computation (or set XLA_FLAGS yourself; see jaxarray.xla_flags)", RuntimeWarning,
