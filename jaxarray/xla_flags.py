@@ -5,11 +5,11 @@ step of this model is a few hundred small kernels on arrays of a few dozen entri
 dispatch, not the arithmetic, sets the step time (one rigid design cost ~30 us per step, a batch of two ~36).
 XLA can compile a whole while loop into one kernel instead (its ``SmallWhileLoopHoistingPass``, JAX issue
 #26145), but only a loop whose body reads and writes fewer bytes than ``xla_cpu_small_while_loop_byte_threshold``
-and that holds no custom kernel: the YNNPACK fusions of small dot products are custom kernels. :data:`CPU_OPTIONS` raises
-the threshold to 1 GiB and turns the YNNPACK fusions off, so the step and output loops become one kernel
-each (the refresh loop, which calls LAPACK, stays a loop of kernels). Measured (``benchmarks/xla_flags_ab.py``
--> ``benchmarks/results/xla_flags_ab.json``; README, Performance): single designs 2.3-6.2x faster, batches of
-25 up to 1.6x.
+and that holds no custom kernel: the YNNPACK fusions of small dot products are custom kernels.
+:data:`CPU_OPTIONS` raises the threshold to 1 GiB and turns the YNNPACK fusions off, so the step and output loops
+become one kernel each (the refresh loop, which calls LAPACK, stays a loop of kernels). Measured
+(``benchmarks/xla_flags_ab.py`` -> ``benchmarks/results/xla_flags_ab.json``; README, Performance): single
+designs 2.3-6.2x faster, batches of 25 up to 1.6x.
 
 :func:`apply` adds to ``XLA_FLAGS`` what the user has not set there already (an option the user names is kept
 as given); ``JAXARRAY_XLA_FLAGS=0`` leaves ``XLA_FLAGS`` alone. XLA reads its flags once, when JAX starts its
