@@ -13,7 +13,7 @@ from .params import Design, InvalidParameterError
 
 __all__ = ["STIFFNESS_RANGE", "PRELOAD_RANGE", "PRELOAD_RANGE_PI", "LATCH_RANGE", "design_grid", "sobol_designs",
            "design_to_x", "x_to_design", "distance_between", "ENSEMBLE_PERTURBATIONS", "ensemble_designs",
-           "ensemble_median"]
+           "ensemble_median", "nan_median"]
 
 #: The seed's stiffness range of torsion spring 1 [N m/rad].
 STIFFNESS_RANGE: tuple[float, float] = (0.1, 0.5)
@@ -81,13 +81,13 @@ def ensemble_designs(stiffness: np.ndarray, residual_preload: np.ndarray,
     return k.ravel(), t.ravel()
 
 
+def nan_median(x: np.ndarray) -> float:
+    """``np.nanmedian`` without its all-NaN warning: NaN when every entry is NaN."""
+    x = np.asarray(x, float)
+    x = x[~np.isnan(x)]
+    return float(np.median(x)) if x.size else float("nan")
+
+
 def ensemble_median(values: np.ndarray, n_members: int) -> np.ndarray:
-    """Median over each design's ensemble members (NaN members ignored; NaN where all are) of a design-major
-    array."""
-    v = np.asarray(values, float).reshape(-1, n_members)
-    out = np.full(v.shape[0], np.nan)
-    for i, row in enumerate(v):
-        row = row[~np.isnan(row)]
-        if row.size:
-            out[i] = np.median(row)
-    return out
+    """:func:`nan_median` over each design's ensemble members of a design-major array."""
+    return np.array([nan_median(row) for row in np.asarray(values, float).reshape(-1, n_members)])

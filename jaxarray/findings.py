@@ -13,20 +13,13 @@ import math
 import numpy as np
 from scipy.stats import spearmanr
 
-from .design import ENSEMBLE_PERTURBATIONS
+from .design import ENSEMBLE_PERTURBATIONS, nan_median
 from .results import SweepResult
 
 __all__ = ["FINDINGS", "check", "check_optima", "spearman", "monotone_fraction", "driving_torque", "ccl_unsettled",
            "latch_and_later_peaks"]
 
 SYSTEMS = ("flexible", "rigid")
-
-
-def _median(x: np.ndarray) -> float:
-    """``np.nanmedian`` without its all-NaN warning: NaN when every entry is NaN."""
-    x = np.asarray(x, float)
-    x = x[~np.isnan(x)]
-    return float(np.median(x)) if x.size else float("nan")
 
 
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
@@ -122,15 +115,15 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
         ccl = ccl_unsettled(r)
         nums = {"statistic": f"median over {len(ENSEMBLE_PERTURBATIONS)} perturbed runs" if robust else "single run",
                 "spearman_torque": spearman(driving_torque(r), fm), "worst_K": k, "worst_theta_r_pi": tr,
-                "worst_F_max_N": float(fm[i]), "median_F_max_N": float(_median(fm)),
-                "ccl_rms_at_worst_Nm": float(ccl[i]), "ccl_rms_median_Nm": float(_median(ccl))}
+                "worst_F_max_N": float(fm[i]), "median_F_max_N": float(nan_median(fm)),
+                "ccl_rms_at_worst_Nm": float(ccl[i]), "ccl_rms_median_Nm": float(nan_median(ccl))}
         shock, later = latch_and_later_peaks(r)
-        nums.update(latch_shock_median_N=float(_median(shock)),
-                    post_latch_peak_median_N=float(_median(later)),
+        nums.update(latch_shock_median_N=float(nan_median(shock)),
+                    post_latch_peak_median_N=float(nan_median(later)),
                     post_latch_above_shock=int(np.sum(later > shock)),
                     spearman_torque_post_latch_peak=spearman(driving_torque(r), later))
         in_region = 0.1 <= k <= 0.25 + 1e-9 and 0.5 <= tr <= 1.0 + 1e-9
-        tied = np.isfinite(ccl[i]) and ccl[i] >= 2 * _median(ccl)
+        tied = np.isfinite(ccl[i]) and ccl[i] >= 2 * nan_median(ccl)
         holds = abs(nums["spearman_torque"]) < 0.9 and in_region and bool(tied)
         nums.update(non_monotone=abs(nums["spearman_torque"]) < 0.9, worst_in_region=in_region, ccl_tied=bool(tied))
         rule = "rigid F_max (median over perturbed runs per design) is not monotone in K theta_r (|Spearman| < 0.9), " \
@@ -144,7 +137,7 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
     elif finding == 5:
         d = f.indices["latch_time"] - r.indices["latch_time"]
         nums = {"fraction_flexible_earlier": float(np.mean(d[np.isfinite(d)] < 0)),
-                "median_difference_s": float(_median(d))}
+                "median_difference_s": float(nan_median(d))}
         holds = nums["fraction_flexible_earlier"] == 1.0
         rule = "T_l(flexible) < T_l(rigid) for every design"
     elif finding == 6:
@@ -153,8 +146,8 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
         q = q[np.isfinite(q)]
         nums = {"median_ratio": float(np.median(q)) if q.size else float("nan"),
                 "min_ratio": float(np.min(q)) if q.size else float("nan"),
-                "flexible_median_s": float(_median(f.indices["stabilization_time"])),
-                "rigid_median_s": float(_median(r.indices["stabilization_time"]))}
+                "flexible_median_s": float(nan_median(f.indices["stabilization_time"])),
+                "rigid_median_s": float(nan_median(r.indices["stabilization_time"]))}
         holds = bool(q.size) and nums["median_ratio"] >= 3.0
         rule = "median T_s(flexible) / T_s(rigid) >= 3"
     elif finding == 7:
@@ -162,8 +155,8 @@ def check(finding: int, res: dict[str, SweepResult], optima: dict | None = None,
         q = q[np.isfinite(q)]
         nums = {"median_ratio": float(np.median(q)) if q.size else float("nan"),
                 "range": [float(np.min(q)), float(np.max(q))] if q.size else None,
-                "flexible_median_Ns": float(_median(f.indices["impulse_sum"])),
-                "rigid_median_Ns": float(_median(r.indices["impulse_sum"]))}
+                "flexible_median_Ns": float(nan_median(f.indices["impulse_sum"])),
+                "rigid_median_Ns": float(nan_median(r.indices["impulse_sum"]))}
         holds = bool(q.size) and nums["median_ratio"] >= 5.0
         rule = "median impulse sum ratio flexible / rigid >= 5 ('about an order of magnitude')"
     else:
