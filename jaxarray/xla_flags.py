@@ -2,7 +2,8 @@
 
 XLA's CPU runtime runs a program as a sequence of kernels ("thunks"), each with its own dispatch cost; a time
 step of this model is a few hundred small kernels on arrays of a few dozen entries, so at small batches the
-dispatch, not the arithmetic, sets the step time (one rigid design cost ~30 us per step, a batch of two ~36).
+dispatch, not the arithmetic, sets the step time (XLA's defaults: one rigid clearance design 19.3 us per step,
+a batch of eight 38.6 us).
 XLA can compile a whole while loop into one kernel instead (its ``SmallWhileLoopHoistingPass``, JAX issue
 #26145), but only a loop whose body reads and writes fewer bytes than ``xla_cpu_small_while_loop_byte_threshold``
 and that holds no custom kernel: the YNNPACK fusions of small dot products are custom kernels.
