@@ -1,9 +1,16 @@
-"""Compile against run time of the programs the test suite compiles most, under four XLA CPU settings: jaxarray's
+"""Compile against run time of the programs the test suite compiles most, under XLA CPU settings: jaxarray's
 options (:mod:`jaxarray.xla_flags`) or XLA's defaults (``JAXARRAY_XLA_FLAGS=0``), each with XLA's classic CPU code
 generator (``--xla_cpu_use_fusion_emitters=false``, what ``tests/conftest.py`` sets) or its fusion emitters (the
-default). Each program and setting runs in its own process: trace, compile, the first call and a second call.
+default), and, on request (``--settings``), LLVM's optimization level under the options (XLA's default -O3). Each
+program and setting runs in its own process: trace, compile, the first call and a second call.
 
     python benchmarks/compile_cost.py --out benchmarks/results/compile_cost.json     # ~10 min on 2 cores
+    python benchmarks/compile_cost.py --settings "jaxarray options, classic emitter" \
+        "jaxarray options, classic emitter, -O2" "jaxarray options, classic emitter, -O1" \
+        "jaxarray options, classic emitter, -O0" --out benchmarks/results/compile_cost_opt_levels.json
+    python benchmarks/compile_cost.py --settings "jaxarray options, classic emitter" \
+        "jaxarray options, classic emitter, -O2" "jaxarray options, classic emitter, -O1" \
+        --programs plain forward --rounds 3 --out benchmarks/results/compile_cost_opt_levels_rounds.json
 
 Programs (the suite's own cases):
 - ``plain``: ``simulate`` of the default system (flexible panels, clearance joints), 2 designs vmapped, 0.1 s
@@ -73,7 +80,12 @@ SETTINGS = {
     "XLA defaults, classic emitter": {"XLA_FLAGS": CLASSIC, "JAXARRAY_XLA_FLAGS": "0"},
     "jaxarray options, fusion emitters": {"XLA_FLAGS": ""},
     "XLA defaults, fusion emitters": {"XLA_FLAGS": "", "JAXARRAY_XLA_FLAGS": "0"},
+    # LLVM's optimization level (XLA's default 3): not in the default set (--settings)
+    "jaxarray options, classic emitter, -O2": {"XLA_FLAGS": f"{CLASSIC} --xla_backend_optimization_level=2"},
+    "jaxarray options, classic emitter, -O1": {"XLA_FLAGS": f"{CLASSIC} --xla_backend_optimization_level=1"},
+    "jaxarray options, classic emitter, -O0": {"XLA_FLAGS": f"{CLASSIC} --xla_backend_optimization_level=0"},
 }
+DEFAULT_SETTINGS = tuple(SETTINGS)[:4]
 PROGRAMS = ("plain", "forward", "reverse")
 
 
@@ -91,14 +103,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "compile_cost.json")
     ap.add_argument("--programs", nargs="+", choices=PROGRAMS, default=list(PROGRAMS))
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="runs of each program and setting, the settings interleaved within each round (default 1)")
+    ap.add_argument("--settings", nargs="+", choices=list(SETTINGS), default=list(DEFAULT_SETTINGS),
+                    help="XLA settings to time (default: the four of options / defaults x classic / fusion)")
     args = ap.parse_args()
     machine = machine_info()
     rows = []
     for program in args.programs:
-        for name, env_changes in SETTINGS.items():  # settings inner: each program's four runs minutes apart at most
-            row = {"program": program, "setting": name, **measure(program, env_changes)}
-            print(json.dumps(row), flush=True)
-            rows.append(row)
+        for k in range(args.rounds):
+            for name in args.settings:  # settings inner: each program's runs minutes apart at most
+                row = {"program": program, "setting": name, "round": k, **measure(program, SETTINGS[name])}
+                print(json.dumps(row), flush=True)
+                rows.append(row)
     machine["load_average_at_end"] = list(os.getloadavg())
     write_json(args.out, {"benchmark": "compile_cost", "machine": machine, "rows": rows})
     print(f"-> {args.out}")

@@ -5,6 +5,8 @@ per design-step, the Newton iterations and two results (which must agree to roun
 
     python benchmarks/xla_flags_ab.py --out benchmarks/results/xla_flags_ab.json
     python benchmarks/xla_flags_ab.py --only flexible-clearance --batch 1 8 25 --rounds 3
+    python benchmarks/xla_flags_ab.py --against=--xla_backend_optimization_level=2 --batch 0 25 \
+        --out benchmarks/results/xla_flags_ab_o2.json        # the options against the options at LLVM -O2
 
 Batch 0 means one design, unbatched (``simulate`` jitted alone); the others vmap over a diagonal of the seed's box.
 Any ``XLA_FLAGS`` of the caller's environment (e.g. ``--xla_cpu_use_fusion_emitters=false``) reaches both sides.
@@ -54,13 +56,15 @@ for line in sys.stdin:
 SIDES = {"jaxarray": {}, "xla defaults": {"JAXARRAY_XLA_FLAGS": "0"}}
 
 
-def ab(case: str, batch: int, t_end: float, rounds: int) -> dict:
-    """Both sides of one case and batch size: compile, results, interleaved timed runs."""
+def ab(case: str, batch: int, t_end: float, rounds: int, sides: dict[str, dict[str, str]] = SIDES) -> dict:
+    """Both sides of one case and batch size: compile, results, interleaved timed runs. ``sides``: name ->
+    environment changes (an ``XLA_FLAGS`` there is added to the caller's)."""
     kids, row = {}, {"case": case, "batch": batch, "t_end": t_end}
     try:
-        for side, env in SIDES.items():
+        for side, env in sides.items():
+            flags = f"{CALLER_XLA_FLAGS} {env.get('XLA_FLAGS', '')}".strip()
             kid = subprocess.Popen([sys.executable, "-c", _CHILD, case, str(batch), str(t_end)],
-                                   env=dict(os.environ, XLA_FLAGS=CALLER_XLA_FLAGS, **env), stdin=subprocess.PIPE,
+                                   env={**os.environ, **env, "XLA_FLAGS": flags}, stdin=subprocess.PIPE,
                                    stdout=subprocess.PIPE, text=True)
             tc, calls, iters, fmax, theta = kid.stdout.readline().split()
             row[side] = dict(compile_s=float(tc), small_calls=int(calls), newton_iterations=float(iters),
@@ -75,9 +79,10 @@ def ab(case: str, batch: int, t_end: float, rounds: int) -> dict:
         for kid in kids.values():
             kid.stdin.close()
             kid.wait()
-    for side in SIDES:
+    for side in sides:
         row[side]["best_step_us"] = min(row[side]["step_us"])
-    row["speedup"] = row["xla defaults"]["best_step_us"] / row["jaxarray"]["best_step_us"]
+    first, second = sides
+    row["speedup"] = row[second]["best_step_us"] / row[first]["best_step_us"]
     return row
 
 
@@ -88,20 +93,26 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=0.3, help="simulated horizon [s] (default 0.3)")
     ap.add_argument("--rounds", type=int, default=5, help="timed runs per side, interleaved (default 5)")
     ap.add_argument("--out", default=None, help="write the figures as JSON")
+    ap.add_argument("--against", metavar="FLAGS", default=None,
+                    help="compare jaxarray's options with the options plus these XLA flags (e.g. "
+                         "--xla_backend_optimization_level=2) instead of with XLA's defaults")
     args = ap.parse_args()
+    sides = SIDES if args.against is None else {"jaxarray": {}, args.against: {"XLA_FLAGS": args.against}}
+    second = list(sides)[1]
     machine = machine_info(caller_xla_flags=CALLER_XLA_FLAGS)
     rows = []
     for case in args.only:
         for batch in args.batch:
-            r = ab(case, batch, args.t_end, args.rounds)
+            r = ab(case, batch, args.t_end, args.rounds, sides)
             rows.append(r)
-            on, off = r["jaxarray"], r["xla defaults"]
+            on, off = r["jaxarray"], r[second]
             print(f"{case:20s} batch {batch:3d}: {off['best_step_us']:7.2f} -> {on['best_step_us']:7.2f} us/design-step"
                   f" ({r['speedup']:.2f}x), compile {off['compile_s']:.1f} -> {on['compile_s']:.1f} s, "
                   f"theta {off['theta_end']:.12g} / {on['theta_end']:.12g}", flush=True)
     if args.out:
         machine["load_average_at_end"] = list(os.getloadavg())
-        write_json(Path(args.out), {"machine": machine, "t_end": args.t_end, "rounds": args.rounds, "rows": rows})
+        write_json(Path(args.out), {"machine": machine, "t_end": args.t_end, "rounds": args.rounds,
+                                    "sides": list(sides), "rows": rows})
 
 
 if __name__ == "__main__":
