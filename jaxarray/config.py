@@ -46,8 +46,11 @@ DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
 #: rule's own error), far inside the time-step error (F_max 9 % and 25 % on halving dt). At 4 ms one flexible
 #: ideal-joint design moves by 1.4e-4 rad and 2 % in F_max (100 times), so 4 ms is not the default; pass it for
 #: exploratory sweeps. Ideal joints keep the refresh at every output: at 2 ms the flexible box design (K, theta_r) =
-#: (0.4, 2.5 pi) fails at t = 1.35 s at its default dt (5e-5 s), which it runs through with a refresh every 1 ms
-#: (measured once, not stored); the clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid;
+#: (0.4, 2.5 pi) fails at t = 1.35 s at its default dt (5e-5 s), which it runs through with a refresh every 1 ms;
+#: it fails by the cap of 20 Newton iterations, and with ``newton_max_iterations=50`` the whole 8-s box runs through
+#: at 2 ms, 21 % faster per design-step and within 1.35e-6 rad of the default (``benchmarks/ideal_refresh_box.py`` ->
+#: ``benchmarks/results/ideal_refresh_box.json``; opt-in: the ideal-joint figures of README use the default). The
+#: clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid;
 #: ``benchmarks/results/sweep_5x5_*_refresh_2ms/``).
 DEFAULT_REFRESH_INTERVAL = {"clearance": 2.0e-3, "ideal": 1.0e-3}
 #: Config fields that must be integers, with their smallest values, and those that must be real numbers (``dt`` and
