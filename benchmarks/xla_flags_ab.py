@@ -5,7 +5,8 @@ per design-step, the Newton iterations and two results (which must agree to roun
 
     python benchmarks/xla_flags_ab.py --out benchmarks/results/xla_flags_ab.json
     python benchmarks/xla_flags_ab.py --only flexible-clearance --batch 1 8 25 --rounds 3
-    python benchmarks/xla_flags_ab.py --against=--xla_backend_optimization_level=2 --batch 0 25 \
+    XLA_FLAGS=--xla_cpu_use_fusion_emitters=false python benchmarks/xla_flags_ab.py \
+        --against=--xla_backend_optimization_level=2 --only flexible-clearance flexible-ideal --batch 25 \
         --out benchmarks/results/xla_flags_ab_o2.json        # the options against the options at LLVM -O2
 
 Batch 0 means one design, unbatched (``simulate`` jitted alone); the others vmap over a diagonal of the seed's box.
