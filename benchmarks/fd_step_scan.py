@@ -29,7 +29,7 @@ from machine import machine_info
 
 import jaxarray as ja
 from jaxarray.results import write_json
-from jaxarray.sensitivity import INDEX_NAMES, sensitivity
+from jaxarray.sensitivity import INDEX_NAMES, derivative_config, sensitivity
 
 STEPS = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5)
 CASES = (("rigid", "ideal", 0.2, 1.0), ("flexible", "ideal", 0.2, 1.0), ("flexible", "clearance", 0.4, 2.0))
@@ -38,7 +38,8 @@ CASES = (("rigid", "ideal", 0.2, 1.0), ("flexible", "ideal", 0.2, 1.0), ("flexib
 def scan(system: str, joints: str, k: float, th_pi: float, t_end: float, params: ja.Params | None = None) -> dict:
     params = ja.Params() if params is None else params
     th = th_pi * math.pi
-    cfg = ja.Config(system=system, joints=joints, t_end=t_end, newton_iterations=3, newton_max_iterations=3)
+    cfg = derivative_config(ja.Config(system=system, joints=joints, t_end=t_end, newton_iterations=3,
+                                      newton_max_iterations=3))  # AD's refresh for the FD too
     t0 = time.perf_counter()
     ad = np.asarray(sensitivity(params, ja.Design(k, th), cfg, wrt=("stiffness",), mode="forward").jacobian)[:, 0]
 

@@ -33,7 +33,7 @@ from machine import machine_info
 import jaxarray as ja
 from jaxarray.indices import smooth_indices
 from jaxarray.results import write_json
-from jaxarray.sensitivity import INDEX_NAMES, index_smoothing, jacobian_function, sensitivity
+from jaxarray.sensitivity import INDEX_NAMES, derivative_config, index_smoothing, jacobian_function, sensitivity
 from jaxarray.simulate import simulate_unchecked
 
 WRT = ("stiffness", "residual_preload")
@@ -61,7 +61,7 @@ def fd_function(config: ja.Config):
 
 def case(system: str, design: tuple[float, float], factor: float | None, t_end: float, fd_cache: dict) -> dict:
     joints = "ideal" if factor is None else "clearance"
-    config = ja.Config(system=system, joints=joints, t_end=t_end)
+    config = derivative_config(ja.Config(system=system, joints=joints, t_end=t_end))  # AD's refresh for the FD too
     params = ja.Params() if factor is None else ja.Params(**ladder(factor))
     d = ja.Design(*design)
     t0 = time.perf_counter()

@@ -1,11 +1,12 @@
-"""Ideal joints with the iteration matrix refreshed every 2 ms instead of every 1 ms output (the default,
-``config.DEFAULT_REFRESH_INTERVAL``): the seed's whole flexible 5 x 5 box over 8 s at the model's default dt
-(5e-5 s), one vmapped batch of 25, under each variant in turn. Per variant: compile and run seconds, microseconds
-per design-step, Newton iterations per step, which designs failed; and how far the 2 ms runs' indices and hinge
-angles are from the default's.
+"""Flexible panels on ideal joints with the iteration matrix refreshed every 2 ms (the default,
+``config.DEFAULT_REFRESH_INTERVAL``, with the Newton cap ``config.DEFAULT_NEWTON_MAX_ITERATIONS`` of 50) against
+the refresh at every 1 ms output with a cap of 20 (the default before): the seed's whole flexible 5 x 5 box over 8 s
+at the model's default dt (5e-5 s), one vmapped batch of 25, under each variant in turn. Per variant: compile and
+run seconds, microseconds per design-step, Newton iterations per step, which designs failed; and how far the 2 ms
+runs' indices and hinge angles are from the 1 ms run's.
 
-At 2 ms with the default cap of 20 Newton iterations one box design fails (``config.py``'s note on the refresh
-interval); the failure is the cap, not a divergence: with 50 iterations allowed, that design runs through.
+At 2 ms with a cap of 20 Newton iterations one box design fails (``config.py``'s note on the refresh interval); the
+failure is the cap, not a divergence: with 50 iterations allowed, that design runs through.
 
     python benchmarks/ideal_refresh_box.py --out benchmarks/results/ideal_refresh_box.json   # ~5 min on 2 cores
 """
@@ -13,7 +14,6 @@ interval); the failure is the cap, not a divergence: with 50 iterations allowed,
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
@@ -23,15 +23,17 @@ import numpy as np
 from machine import machine_info
 
 import jaxarray as ja
+from jaxarray.design import PRELOAD_RANGE, PRELOAD_RANGE_PI, STIFFNESS_RANGE, design_grid
 from jaxarray.indices import INDEX_NAMES
 from jaxarray.results import write_json
 from jaxarray.simulate import simulate_unchecked
 
 ROOT = Path(__file__).resolve().parents[1]
-#: (label, Config changes): the default first, the others compared with it.
-VARIANTS = [("default: 1 ms, at most 20 iterations", {}),
-            ("2 ms, at most 20 iterations", dict(refresh_interval=2e-3)),
-            ("2 ms, at most 50 iterations", dict(refresh_interval=2e-3, newton_max_iterations=50))]
+#: (label, Config changes): the reference first, the others compared with it; the last is the model's default.
+VARIANTS = [("every 1 ms output, at most 20 iterations (the default before)",
+             dict(refresh_interval=1e-3, newton_max_iterations=20)),
+            ("2 ms, at most 20 iterations", dict(refresh_interval=2e-3, newton_max_iterations=20)),
+            ("default: 2 ms, at most 50 iterations", {})]
 
 
 def run(params: ja.Params, designs: ja.Design, config: ja.Config) -> dict:
@@ -61,8 +63,8 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=8.0, help="simulated horizon [s] (default 8)")
     args = ap.parse_args()
     params = ja.Params()
-    k, th = np.meshgrid(np.linspace(0.1, 0.5, 5), np.linspace(0.5, 2.5, 5) * math.pi, indexing="ij")
-    designs = ja.Design(jnp.asarray(k.ravel()), jnp.asarray(th.ravel()))
+    grid = design_grid(STIFFNESS_RANGE, PRELOAD_RANGE, (5, 5))
+    designs = ja.Design(jnp.asarray(grid.stiffness), jnp.asarray(grid.residual_preload))
     rows, base = [], None
     for label, changes in VARIANTS:
         config = ja.Config(system="flexible", joints="ideal", t_end=args.t_end, **changes)
@@ -73,16 +75,17 @@ def main() -> None:
                                           "failure_times")}}
         if base is None:
             base = r
-        else:  # against the default, over the designs that ran through in both
+        else:  # against the reference, over the designs that ran through in both
             ok = r["ran"] & base["ran"]
             row["max_abs_theta_change_rad"] = float(np.nanmax(np.abs(r["theta"][ok] - base["theta"][ok])))
             row["max_rel_change"] = {
                 name: float(np.nanmax(np.abs(r["indices"][name][ok] / base["indices"][name][ok] - 1.0)))
                 for name in INDEX_NAMES}
-        print({key: v for key, v in row.items()}, flush=True)
+        print(row, flush=True)
         rows.append(row)
     write_json(args.out, {"benchmark": "ideal_refresh_box", "machine": machine_info(), "t_end": args.t_end,
-                          "designs": "5 x 5: K 0.1-0.5 N m/rad, theta_r 0.5-2.5 pi", "rows": rows})
+                          "designs": f"5 x 5: K {STIFFNESS_RANGE} N m/rad, theta_r {PRELOAD_RANGE_PI} pi",
+                          "rows": rows})
     print(f"-> {args.out}")
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import jaxarray as ja
 from jaxarray.results import write_json
-from jaxarray.sensitivity import sensitivity
+from jaxarray.sensitivity import derivative_config, sensitivity
 
 #: case -> (lock angles or None for the preset's, K [N m/rad], theta_r [rad], t_end [s])
 CASES = {"short": ((0.1 * math.pi, 0.2 * math.pi), 0.3, 1.5 * math.pi, 1.2), "issue": (None, 0.2, math.pi, 8.0)}
@@ -36,7 +36,8 @@ def run(case: str, system: str, joints: str, newton_iterations: int, dt: float |
     params = ja.load_params(preset)[0]
     if lock is not None:
         params = params.replace(lock_angle=lock)
-    config = ja.Config(system=system, joints=joints, t_end=t_end, dt=dt, newton_iterations=newton_iterations)
+    config = derivative_config(ja.Config(system=system, joints=joints, t_end=t_end, dt=dt,
+                                         newton_iterations=newton_iterations))  # AD's refresh for the FD too
     start = time.perf_counter()
     s = sensitivity(params, ja.Design(k0, theta_r), config, wrt=("stiffness",))
     out = {"case": case, "system": system, "joints": joints, "params": preset, "dt": config.dt,

@@ -1,7 +1,8 @@
 """The measured values behind the README's verification table, regenerated (issue 12's "claims backed").
 
 Each entry is the quantity a test in ``tests/`` asserts against its reference, at the test's own case:
-- the integrator's observed orders (rigid, ideal joints, 0.2 s, dt 4e-3 ... 5e-4, against diffrax Dopri8);
+- the integrator's observed orders (rigid, ideal joints, 0.2 s, dt 4e-3 ... 5e-4, against diffrax Dopri8; Newton to
+  1e-12 m as in the test, and at the default stop);
 - the stiff-panel limit, E x 10, x 100, x 1000 against rigid panels (ideal joints, 0.5 s);
 - the default system (flexible panels, clearance joints): E x 1000 against rigid panels through the
   first impacts, and its energy and angular momentum with rho_inf = 1, the attitude controller off and no
@@ -41,15 +42,20 @@ FIRST_IMPACTS = 0.1
 
 
 def integrator_orders() -> dict:
+    """Observed orders with Newton to 1e-12 m (the test's case), and at the default stop 1e-9 m for comparison."""
     from helpers import dopri8_hinge_angles
 
     params = ja.Params()
-    base = ja.Config(system="rigid", joints="ideal", t_end=0.2, output_interval=0.02)
-    ref = dopri8_hinge_angles(base, params, DESIGN, 0.2)
     dts = (4e-3, 2e-3, 1e-3, 5e-4)
-    errors = [float(np.max(np.abs(np.asarray(ja.simulate(params, DESIGN, base.replace(dt=dt)).theta[-1]) - ref)))
-              for dt in dts]
-    return {"dt": dts, "error_rad": errors, "orders": np.log2(np.array(errors[:-1]) / np.array(errors[1:])).tolist()}
+    out = {"dt": dts}
+    for label, tol in (("newton_stop_tol_1e-12", 1e-12), ("default_newton_stop", ja.Config().newton_stop_tol)):
+        base = ja.Config(system="rigid", joints="ideal", t_end=0.2, output_interval=0.02, newton_stop_tol=tol)
+        ref = dopri8_hinge_angles(base, params, DESIGN, 0.2)
+        errors = [float(np.max(np.abs(np.asarray(ja.simulate(params, DESIGN, base.replace(dt=dt)).theta[-1]) - ref)))
+                  for dt in dts]
+        out[label] = {"newton_stop_tol": tol, "error_rad": errors,
+                      "orders": np.log2(np.array(errors[:-1]) / np.array(errors[1:])).tolist()}
+    return out
 
 
 def stiff_panels() -> dict:

@@ -15,8 +15,8 @@ import numpy as np
 
 from .params import InvalidParameterError, Params
 
-__all__ = ["Config", "DEFAULT_DT", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS", "IDEAL_JOINT_RHO_INF_MAX",
-           "CONTACT_RHO_INF_MAX", "warn_undamped_contact"]
+__all__ = ["Config", "DEFAULT_DT", "DEFAULT_NEWTON_MAX_ITERATIONS", "DEFAULT_REFRESH_INTERVAL", "MAX_STEPS",
+           "IDEAL_JOINT_RHO_INF_MAX", "CONTACT_RHO_INF_MAX", "warn_undamped_contact"]
 
 
 #: Relative mismatch below which a time is taken as a whole multiple of another (round-off of decimals).
@@ -24,16 +24,18 @@ _MULTIPLE_RTOL = 1e-9
 #: Default time step per (system, joints) [s], from the time-step studies in ``benchmarks/results/timestep_*.json``
 #: (``benchmarks/timestep_convergence.py``) and a run of the whole 5 x 5 design box at that step. Clearance joints need
 #: the contact step: at 4e-5 s two of the three flexible check designs fail. Ideal joints have no contact: from 1e-4 s
-#: latch time, stabilization time and impulse sum move by at most 0.005 %, 0.003 % and 0.1 % down to 3e-5 s on both
+#: latch time, stabilization time and impulse sum move by at most 0.005 %, 0.003 % and 0.1 % down to 2.5e-5 s on both
 #: systems, and the rigid F_max by 1 %; but at 1e-4 s the flexible design (K, theta_r) = (0.4, 2 pi) fails at t = 1.39 s
 #: as hinge 1 meets its hook's corner (so does Exudyn at that step,
 #: ``benchmarks/results/exudyn_side_by_side_intel.json``; on another machine (0.4, 2.5 pi) fails too,
 #: ``exudyn_side_by_side.json``: which of them fail flips with round-off), so flexible ideal-joint runs take 5e-5 s,
-#: where every box design runs. The flexible F_max of the fastest design is a latch-engagement spike that no step
-#: studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 3e-5 s).
+#: where every box design runs. (Those failures hit the Newton cap of 20 of the time: at the cap of 50 that
+#: flexible ideal joints take now the box runs through at 1e-4 s too, ``exudyn_side_by_side_refresh_2ms.json``; the
+#: step was not re-decided.) The flexible F_max of the fastest design is a latch-engagement spike that no step
+#: studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 2.5e-5 s).
 DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
               ("flexible", "ideal"): 5.0e-5, ("rigid", "ideal"): 1.0e-4}
-#: Longest default interval between refreshes of the Newton iteration matrix [s], per joint model
+#: Longest default interval between refreshes of the Newton iteration matrix [s], per (system, joints)
 #: (``benchmarks/refresh_interval.py`` -> ``benchmarks/results/refresh_interval.json``: 25 designs, 1.3 s, each model
 #: against a converged reference). The refresh (the bodies' tangent stiffness and damping by forward mode, the slow
 #: interface blocks, the inverse of J_s) cost ~73 us per design with clearance joints and ~155 us with ideal ones when
@@ -45,16 +47,25 @@ DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
 #: joints, 2.7e-6 rad and 4.1e-4 with ideal ones: 2-3.5 times the distance of a refresh at every output (the Newton
 #: rule's own error), far inside the time-step error (F_max 9 % and 25 % on halving dt). At 4 ms one flexible
 #: ideal-joint design moves by 1.4e-4 rad and 2 % in F_max (100 times), so 4 ms is not the default; pass it for
-#: exploratory sweeps. Ideal joints keep the refresh at every output: at 2 ms the flexible box design (K, theta_r) =
-#: (0.4, 2.5 pi) fails at t = 1.35 s at its default dt (5e-5 s), which it runs through with a refresh every 1 ms;
-#: it fails by the cap of 20 Newton iterations, and with ``newton_max_iterations=50`` the whole 8-s box runs through
-#: at 2 ms, 21 % faster per design-step and within 1.35e-6 rad of the default (``benchmarks/ideal_refresh_box.py`` ->
-#: ``benchmarks/results/ideal_refresh_box.json``; opt-in: the ideal-joint figures of README use the default). The
-#: clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid;
-#: ``benchmarks/results/sweep_5x5_*_refresh_2ms/``).
-DEFAULT_REFRESH_INTERVAL = {"clearance": 2.0e-3, "ideal": 1.0e-3}
-#: Config fields that must be integers, with their smallest values, and those that must be real numbers (``dt`` and
-#: ``refresh_interval`` may be None: their defaults).
+#: exploratory sweeps. The clearance-joint 5 x 5 boxes run through at 2 ms (8 s, flexible and rigid;
+#: ``benchmarks/results/sweep_5x5_*_refresh_2ms/``), and so does the flexible ideal-joint one with the Newton cap of
+#: :data:`DEFAULT_NEWTON_MAX_ITERATIONS` (``benchmarks/ideal_refresh_box.py`` ->
+#: ``benchmarks/results/ideal_refresh_box.json``: within 1.35e-6 rad of a refresh at every output, latch and
+#: stabilization times identical, 21 % faster per design-step). Rigid panels on ideal joints keep the refresh at every
+#: output: their refresh is cheap and their box was not rerun at 2 ms.
+DEFAULT_REFRESH_INTERVAL = {("flexible", "clearance"): 2.0e-3, ("rigid", "clearance"): 2.0e-3,
+                            ("flexible", "ideal"): 2.0e-3, ("rigid", "ideal"): 1.0e-3}
+#: Default most Newton iterations of one step, per (system, joints). Flexible panels on ideal joints refreshed every
+#: 2 ms: at (K, theta_r) = (0.4, 2.5 pi), t = 1.35 s, one step needs more than 20 (the matrix's panel stiffness is up to
+#: 2 ms old as hinge 2 hooks) and converges within 50 (``ideal_refresh_box.json``); 20 elsewhere (latch free play on
+#: the flexible system needs up to ~15 at a few steps). Only a step that has not converged takes more than one, so the
+#: cap costs only where a run would otherwise have failed.
+DEFAULT_NEWTON_MAX_ITERATIONS = {("flexible", "clearance"): 20, ("rigid", "clearance"): 20,
+                                 ("flexible", "ideal"): 50, ("rigid", "ideal"): 20}
+#: Config fields that must be integers, with their smallest values, and those that must be real numbers (``dt``,
+#: ``newton_max_iterations`` and ``refresh_interval`` may be None: their defaults).
+#: Fields whose None is the model's default (per system and joints), resolved on construction.
+_MODEL_DEFAULTS = ("dt", "newton_max_iterations")
 _INTEGER_MINIMUM = {"n_panels": 1, "n_elements": 1, "newton_iterations": 1, "newton_max_iterations": 1,
                     "gauss_points": 2}
 _REAL_FIELDS = ("t_end", "dt", "output_interval", "refresh_interval", "rho_inf", "newton_tol", "newton_stop_tol")
@@ -114,15 +125,17 @@ class Config:
     model's default. output_interval: sampling interval
     of the outputs [s]. refresh_interval: simulated time between refreshes of the Newton iteration
     matrix [s], a whole number of output intervals that divides t_end; ``None`` (the default) takes the
-    longest such interval not above :data:`DEFAULT_REFRESH_INTERVAL` of the joints (clearance joints 2 ms:
-    2 outputs of 1 ms where t_end is a whole number of them, else 1; ideal joints every output). It
+    longest such interval not above :data:`DEFAULT_REFRESH_INTERVAL` of the model (2 ms: 2 outputs of 1 ms where
+    t_end is a whole number of them, else 1; rigid panels on ideal joints every output). It
     changes only how fast Newton converges, not what it converges to. Values that are not whole
     multiples (to 1e-9) are refused with the nearest valid ones, so the outputs are sampled where
     their times say.
     rho_inf: generalized-alpha spectral radius at infinite frequency (1 = no numerical damping; with ideal joints
     above :data:`IDEAL_JOINT_RHO_INF_MAX` the joint reactions are not trusted and Config warns).
     newton_iterations: (modified) Newton iterations every step takes; newton_max_iterations: the
-    most a step may take while its last correction stays above newton_stop_tol.
+    most a step may take while its last correction stays above newton_stop_tol (``None``, the default:
+    :data:`DEFAULT_NEWTON_MAX_ITERATIONS` of the model, 50 for flexible panels on ideal joints, else 20; it follows
+    :meth:`replace` of ``system`` or ``joints`` as dt does).
     newton_stop_tol: a step stops iterating once its last correction of every coordinate is at most
     this (m for positions, - for slopes). The default 1e-9 takes 1.01-1.13 iterations per step on average;
     against a converged reference it moves the flexible indices far less than their time-step error, and
@@ -164,7 +177,7 @@ class Config:
     refresh_interval: float | None = None
     rho_inf: float = 0.8
     newton_iterations: int = 1
-    newton_max_iterations: int = 20
+    newton_max_iterations: int | None = None
     newton_tol: float = 1.0e-5
     newton_stop_tol: float = 1.0e-9
     newton_stop: Literal["correction", "contraction"] = "correction"
@@ -181,15 +194,16 @@ class Config:
             raise InvalidParameterError(f"joints = {self.joints!r} must be 'clearance' or 'ideal'")
         for name in (*_INTEGER_MINIMUM, *_REAL_FIELDS):  # NumPy scalars as Python numbers (one hash, one program)
             v = getattr(self, name)
-            if v is None and name in ("dt", "refresh_interval"):
+            if v is None and name in _MODEL_DEFAULTS + ("refresh_interval",):
                 continue
             kind = numbers.Integral if name in _INTEGER_MINIMUM else numbers.Real
             if isinstance(v, bool) or not isinstance(v, kind):
                 need = "an integer" if kind is numbers.Integral else "a number"
                 raise InvalidParameterError(f"{name} = {v!r} must be {need} (it is a {type(v).__name__})")
             object.__setattr__(self, name, int(v) if kind is numbers.Integral else float(v))
-        if self.dt is None:
-            object.__setattr__(self, "dt", DEFAULT_DT[self.system, self.joints])
+        for name, table in (("dt", DEFAULT_DT), ("newton_max_iterations", DEFAULT_NEWTON_MAX_ITERATIONS)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, table[self.system, self.joints])
         for name, allowed in (("ccl", ("linear", "cables")), ("newton_stop", ("correction", "contraction")),
                               ("newton_start", ("previous", "extrapolated")),
                               ("settle_angle", ("chord", "hinge", "absolute")),
@@ -250,7 +264,7 @@ class Config:
         """Output intervals between two refreshes of the iteration matrix (``refresh_interval``)."""
         if self.refresh_interval is not None:  # a whole multiple that divides t_end (checked)
             return round(self.refresh_interval / self.output_interval)
-        longest = DEFAULT_REFRESH_INTERVAL[self.joints]
+        longest = DEFAULT_REFRESH_INTERVAL[self.system, self.joints]
         most = max(1, math.floor(longest / self.output_interval * (1 + _MULTIPLE_RTOL)))
         return max(k for k in range(1, most + 1) if self.n_outputs % k == 0)
 
@@ -259,10 +273,12 @@ class Config:
         return self.n_outputs * self.steps_per_output
 
     def replace(self, **changes) -> "Config":
-        """A copy with ``changes``; a dt at the old model's default follows a change of ``system`` or ``joints``."""
-        if ({"system", "joints"} & set(changes) and "dt" not in changes
-                and self.dt == DEFAULT_DT[self.system, self.joints]):
-            changes["dt"] = None
+        """A copy with ``changes``; a dt or newton_max_iterations at the old model's default follows a change of
+        ``system`` or ``joints`` to the new model's default."""
+        if {"system", "joints"} & set(changes):
+            for name, table in (("dt", DEFAULT_DT), ("newton_max_iterations", DEFAULT_NEWTON_MAX_ITERATIONS)):
+                if name not in changes and getattr(self, name) == table[self.system, self.joints]:
+                    changes[name] = None
         return dataclasses.replace(self, **changes)
 
 

@@ -71,10 +71,10 @@ WINDOW_TRUNCATED = 8
 ENERGY_ROSE = 16
 #: Share of the initial energy by which the sampled total energy may exceed it before ENERGY_ROSE is set. The
 #: dissipative runs of the study's test preset never exceeded their start (a probe); lossless runs with rho_inf = 1
-#: drift by <= 4e-4 at the contact step (benchmarks/results/verification.json). A latch engaging switches its stop's
-#: potential on at once, 1/2 K_L (w ln 2)^2 for a corner width w = latch_width: nothing at the default 1e-5 rad,
-#: 1.0 % of E0 per latch in the sensitivity tests' widest smoothing (1e-2 rad, measured), which the tolerance leaves
-#: alone.
+#: drift by 4e-4-6e-4 at the contact step (two regenerations of benchmarks/results/verification.json). A latch
+#: engaging switches its stop's potential on at once, 1/2 K_L (w ln 2)^2 for a corner width w = latch_width: nothing
+#: at the default 1e-5 rad, 1.0 % of E0 per latch in the sensitivity tests' widest smoothing (1e-2 rad, measured),
+#: which the tolerance leaves alone.
 ENERGY_RISE_TOLERANCE = 0.1
 
 STATUS_MESSAGES = {

@@ -38,8 +38,8 @@ from .params import Design, InvalidParameterError, Params, validate_design, vali
 from .simulate import simulate_unchecked
 
 __all__ = ["INDEX_NAMES", "INDEX_UNITS", "DESIGN_NAMES", "IndexSmoothing", "Sensitivity", "SensitivityMap",
-           "allowed_parameters", "index_smoothing", "jacobian_function", "sensitivity", "gradient_dict",
-           "sensitivity_report", "sensitivity_map", "compare_with_surrogate"]
+           "allowed_parameters", "derivative_config", "index_smoothing", "jacobian_function", "sensitivity",
+           "gradient_dict", "sensitivity_report", "sensitivity_map", "compare_with_surrogate"]
 
 DESIGN_NAMES = ("stiffness", "residual_preload")
 Mode = Literal["auto", "forward", "reverse"]
@@ -143,6 +143,20 @@ class Sensitivity(eqx.Module):
     mode: str = eqx.field(static=True)
 
 
+def derivative_config(config: Config) -> Config:
+    """The Config derivatives run with: ``config``, but with ideal joints refreshed at every output unless the caller
+    chose an interval. Forward mode propagates the tangents through the same modified-Newton iterations as the
+    states, and the stopping rule watches the states only; an older iteration matrix converges the tangents less.
+    Measured (flexible, ideal, (K, theta_r) = (0.2, pi), 4.5 s, AD against central differences at h = 1e-6,
+    ``benchmarks/results/derivative_refresh.json``): refreshed every 2 ms (the simulation default), dF_max and
+    dlock-torque off by 4.0e-3-8.5e-3; every 1 ms output, 1.3e-5-9.1e-4, as with rigid panels. Clearance joints keep
+    their 2 ms: their derivatives were measured at it (``gradient_vs_fd_defaults.json``). The values differ from the
+    simulation default's by the refresh only (hinge angles <= 1.35e-6 rad, ``ideal_refresh_box.json``)."""
+    if config.joints == "ideal" and config.refresh_interval is None:
+        return config.replace(refresh_interval=config.output_interval)
+    return config
+
+
 def sensitivity(params: Params, design: Design, config: Config, *, wrt: Sequence[str] = DESIGN_NAMES,
                 mode: Mode = "auto", checkpoint: bool = True, softmax_temperature: float = 1.0e-3,
                 latch_temperature: float = 1.0e-4, window_width: float = 1.0e-3) -> Sensitivity:
@@ -151,8 +165,10 @@ def sensitivity(params: Params, design: Design, config: Config, *, wrt: Sequence
     mode: "forward" (jacfwd), "reverse" (jacrev; checkpointed outer scan unless checkpoint=False),
     or "auto" (reverse only for more parameters than indices and a fixed Newton count).
     softmax_temperature [-], latch_temperature [s], window_width [s]: the smoothing of the indices
-    (:func:`jaxarray.indices.smooth_indices`). Names and values are checked before compiling.
+    (:func:`jaxarray.indices.smooth_indices`). Names and values are checked before compiling. Runs at
+    :func:`derivative_config` of ``config``.
     """
+    config = derivative_config(config)
     names = _check_wrt(wrt, params)
     resolved = _resolve_mode(mode, len(names), config)
     validate_params(params, n_hinges=config.n_panels)
@@ -237,7 +253,9 @@ def sensitivity_map(params: Params, config: Config, stiffness: Sequence[float], 
                     chunk_size: int | None = None, softmax_temperature: float = 1.0e-3,
                     latch_temperature: float = 1.0e-4, window_width: float = 1.0e-3) -> SensitivityMap:
     """Gradients of the smooth indices at every design of the grid stiffness x residual_preload
-    (vmapped over the designs, ``chunk_size`` at a time; default all at once)."""
+    (vmapped over the designs, ``chunk_size`` at a time; default all at once), at :func:`derivative_config` of
+    ``config``."""
+    config = derivative_config(config)
     names = _check_wrt(wrt, params)
     resolved = _resolve_mode(mode, len(names), config)
     ks = np.asarray(stiffness, float)

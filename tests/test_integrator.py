@@ -17,10 +17,12 @@ DESIGN = ja.Design(0.3, 1.5 * math.pi)
 
 
 def test_second_order_convergence_against_diffrax():
-    """Rigid panels, ideal joints (smooth, constrained): error(h) ~ h^2 against Dopri8."""
+    """Rigid panels, ideal joints (smooth, constrained): error(h) ~ h^2 against Dopri8. Newton to 1e-12 m, so the
+    stop's own error stays below the time-step error: measured orders 1.9998, 1.9997, 1.9963 (errors 8.8e-7 …
+    1.4e-8 rad); at the default stop 1e-9 m the two finest steps read 2.097 (its error adds ~3e-9 rad there)."""
     params = ja.Params()
     t_end = 0.2
-    base = ja.Config(system="rigid", joints="ideal", t_end=t_end, output_interval=0.02)
+    base = ja.Config(system="rigid", joints="ideal", t_end=t_end, output_interval=0.02, newton_stop_tol=1e-12)
     ref = dopri8_hinge_angles(base, params, DESIGN, t_end)
     errors = []
     for dt in (4e-3, 2e-3, 1e-3, 5e-4):  # three observed orders
@@ -29,7 +31,7 @@ def test_second_order_convergence_against_diffrax():
         errors.append(np.max(np.abs(np.asarray(r.theta[-1]) - ref)))
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert errors[-1] < 1e-5 * np.max(np.abs(ref))
-    assert np.all((orders > 1.8) & (orders < 2.3)), (errors, orders)
+    assert np.all(np.abs(orders - 2.0) < 0.02), (errors, orders)  # measured within 0.0037 of 2
 
 
 def test_energy_conserved_without_dissipation():
@@ -105,12 +107,13 @@ def test_one_trace_per_configuration():
 
 
 def test_refresh_interval_defaults_to_the_longest_whole_one_up_to_2_ms_and_refuses_others():
-    """The iteration matrix is refreshed every Config.outputs_per_refresh outputs: with clearance joints 2 (of 1 ms)
-    where t_end holds a whole number of 2 ms, else the longest interval up to 2 ms that divides it (ideal joints:
-    every output); an explicit value must be a
+    """The iteration matrix is refreshed every Config.outputs_per_refresh outputs: 2 (of 1 ms) where t_end holds a
+    whole number of 2 ms, else the longest interval up to 2 ms that divides it (rigid panels on ideal joints: every
+    output); an explicit value must be a
     whole number of outputs and divide t_end, or it is refused with the nearest valid values."""
     assert ja.Config().outputs_per_refresh == 2 and ja.Config(system="rigid").outputs_per_refresh == 2
-    assert ja.Config(joints="ideal").outputs_per_refresh == 1  # ideal joints: every output (config.py)
+    assert ja.Config(joints="ideal").outputs_per_refresh == 2
+    assert ja.Config(system="rigid", joints="ideal").outputs_per_refresh == 1  # every output (config.py)
     assert ja.Config(t_end=1.234).outputs_per_refresh == 2 and ja.Config(t_end=0.757).outputs_per_refresh == 1
     assert ja.Config(output_interval=5e-4).outputs_per_refresh == 4
     assert ja.Config(output_interval=5e-4, t_end=1.0005).outputs_per_refresh == 3  # 2001 outputs: 1.5 ms
@@ -177,6 +180,11 @@ def test_default_time_step_per_model_follows_its_convergence_study():
     assert ja.Config(joints="ideal").replace(system="rigid").dt == 1e-4
     assert ja.Config(joints="ideal").replace(joints="clearance").dt == 2e-5
     assert ja.Config(dt=5e-5).replace(joints="ideal", system="rigid").dt == 5e-5  # a chosen dt is kept
+    # the Newton cap likewise: 50 for flexible panels on ideal joints (config.py), 20 elsewhere
+    assert ja.Config().newton_max_iterations == 20 and ja.Config(joints="ideal").newton_max_iterations == 50
+    assert ja.Config().replace(joints="ideal").newton_max_iterations == 50
+    assert ja.Config(joints="ideal").replace(system="rigid").newton_max_iterations == 20
+    assert ja.Config(newton_max_iterations=30).replace(joints="ideal").newton_max_iterations == 30
     results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
     # (file, model, {index: largest change from the finest step}), 2-4x the measured changes: times absolute
     # [s], the rest relative; F_max is left out for the flexible ideal system (its latch-engagement spike does

@@ -245,6 +245,18 @@ def test_bad_wrt_is_rejected_with_the_name_and_allowed_names(wrt, fragment):
         assert "allowed names: stiffness, residual_preload, hub_side" in str(err.value)
 
 
+def test_derivatives_refresh_ideal_joints_at_every_output_unless_told():
+    """Ideal joints' tangents converge less with the 2 ms refresh of the simulations (benchmarks/results/
+    derivative_refresh.json): derivatives refresh them at every output; clearance joints and a chosen interval stay."""
+    from jaxarray.sensitivity import derivative_config
+
+    ideal = ja.Config(joints="ideal", t_end=1.0)
+    assert ideal.outputs_per_refresh == 2 and derivative_config(ideal).outputs_per_refresh == 1
+    assert derivative_config(ideal.replace(refresh_interval=4e-3)).outputs_per_refresh == 4
+    clearance = ja.Config(t_end=1.0)
+    assert derivative_config(clearance) == clearance
+
+
 def test_reverse_mode_with_an_adaptive_newton_loop_is_rejected():
     with pytest.raises(ja.InvalidParameterError, match="newton_max_iterations == newton_iterations"):
         sensitivity(BASE, DESIGN, ja.Config(system="rigid", joints="ideal", t_end=0.3), mode="reverse")
@@ -333,8 +345,10 @@ FLEX_K, FLEX_THETA = 0.3, 1.5 * math.pi
     # The ideal tight bound is wider, 1e-7: that difference is round-off of a 7.5e-7 s latch-time change and moves
     # with any change that only reorders floating-point arithmetic: 6.3e-9 and 1.4e-8 under two refactors (the
     # ANCF force in closed form, the panels in one vmap), 3.5e-8 with XLA's classic CPU fusion emitters
-    # (--xla_cpu_use_fusion_emitters=false). What it guards against, the tangent of an unconverged Newton count
-    # (issue 17's 4 %), is ~1e-2.
+    # (--xla_cpu_use_fusion_emitters=false); 3.04e-8 at this round's code under XLA's default emitters (wide
+    # 9.43e-3), where derivatives refresh ideal joints at every output (sensitivity.derivative_config; 2.96e-8 at the
+    # simulations' 2 ms). What it guards against, the tangent of an unconverged Newton count (issue 17's 4 %), is
+    # ~1e-2.
     ("ideal", 0.8, 1e-7, 3e-2),
     ("clearance", 0.76, 1e-4, 5e-2),
 ])

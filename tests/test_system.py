@@ -164,8 +164,9 @@ def test_default_system_conserves_energy_to_its_time_step_error(default_energy):
     1.10e-5), dt 5e-6 2.6e-6-5.7e-6 / 2.4e-6-8.8e-6 (medians 3.0e-6 / 4.0e-6): 3.9x / 2.75x. Not a clean 4x: the
     journals' impacts last a few steps, and where they fall between steps moves the error. The
     contact step 2e-5 s is not used here: with rho_inf = 1 and no dissipation an impact at that step can gain
-    energy without bound (this pair of runs gained 8.6 E0 there on the AMD machine; one run alone 3.7e-4 there,
-    benchmarks/results/verification.json, and 1.6e-4 on the Intel machine), which the default rho_inf = 0.8 damps."""
+    energy without bound (this pair of runs gained 8.6 E0 there on the AMD machine; one run alone 3.7e-4 and 6.3e-4
+    in two regenerations of benchmarks/results/verification.json there, and 1.6e-4 on the Intel machine), which the
+    default rho_inf = 0.8 damps."""
     drift = {dt: float(np.median(default_energy[("drift", dt)])) for dt in (1e-5, 5e-6)}
     assert drift[5e-6] < 1e-5, drift
     assert drift[1e-5] / drift[5e-6] > 2.0, drift  # first order would be 2

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..config import DEFAULT_DT, Config
+from ..config import DEFAULT_DT, DEFAULT_NEWTON_MAX_ITERATIONS, Config
 from ..params import InvalidParameterError, Params
 from ..params_file import load_params
 
@@ -327,7 +327,9 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--newton-iterations", type=count("newton_iterations"), default=None, metavar="N",
                    help="take exactly N (modified) Newton iterations every step, a fixed count (what --mode "
                         f"reverse of `jaxarray sensitivity` needs; e.g. 3); default: adaptive, {c.newton_iterations} "
-                        f"to {c.newton_max_iterations} until the last correction is below newton_stop_tol")
+                        f"to {DEFAULT_NEWTON_MAX_ITERATIONS['flexible', 'clearance']} "
+                        f"({DEFAULT_NEWTON_MAX_ITERATIONS['flexible', 'ideal']} flexible on ideal joints) until the "
+                        "last correction is below newton_stop_tol")
     add_params_options(p)
 
 
