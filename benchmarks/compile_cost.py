@@ -89,11 +89,13 @@ DEFAULT_SETTINGS = tuple(SETTINGS)[:4]
 PROGRAMS = ("plain", "forward", "reverse")
 
 
-def measure(program: str, env_changes: dict[str, str]) -> dict:
-    """One program under one setting, in a fresh process (no compile cache)."""
+def measure(program: str, env_changes: dict[str, str], tree: Path = ROOT) -> dict:
+    """One program under one setting, in a fresh process (no compile cache), from ``tree``'s jaxarray."""
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAXARRAY_XLA_FLAGS")} | env_changes
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    proc = subprocess.run([sys.executable, "-c", _CHILD, program], cwd=ROOT, env=env, capture_output=True, text=True)
+    if tree != ROOT:
+        env["PYTHONPATH"] = str(tree)
+    proc = subprocess.run([sys.executable, "-c", _CHILD, program], cwd=tree, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{program} {env_changes}: {proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
