@@ -1,8 +1,7 @@
 """Sensitivities of the smooth indices to the design and to any scalar parameter, by autodiff.
 
 The indices are :func:`jaxarray.indices.smooth_indices` of :func:`jaxarray.simulate` (the same
-model, differentiated through every time step and Newton iteration; the Newton iteration matrix, which only steers
-the iterations, is held constant). Derivatives are of the
+model, differentiated through every time step and Newton iteration). Derivatives are of the
 discrete model: the latch engages at the first step past the lock angle, so the trajectory after
 latching is piecewise smooth in the parameters (see ``docs/sensitivity.md``); the smoothing widths
 of the clearance joints (Params ``contact_width``, ``normal_epsilon``, ``friction_width``,

@@ -256,11 +256,7 @@ def simulate_unchecked(params: Params, design: Design, config: Config, checkpoin
     every = config.outputs_per_refresh
 
     def one_refresh(carry: _Carry, g):
-        # The matrix only steers Newton (the residual decides where it stops), so derivatives do not follow it: a
-        # tangent through it would add ~ (dM^-1) R, R the residual the iterations leave, and cost a derivative of the
-        # refresh (the panels' tangent stiffness differentiated again, the inverse's tangent) in every program.
-        matrix = jax.lax.stop_gradient(
-            integ.iteration_matrix(step_problem(system, params, design, carry.mech), carry.alpha))
+        matrix = integ.iteration_matrix(step_problem(system, params, design, carry.mech), carry.alpha)
         return jax.lax.scan(lambda c, k: one_output(matrix, c, k), carry, g * every + jnp.arange(every))
 
     # Every carry leaf takes the batch axis of the design from the start (select(p, x, x) is x; XLA drops it), so
