@@ -64,8 +64,8 @@ DEFAULT_NEWTON_MAX_ITERATIONS = {("flexible", "clearance"): 20, ("rigid", "clear
                                  ("flexible", "ideal"): 50, ("rigid", "ideal"): 20}
 #: Config fields that must be integers, with their smallest values, and those that must be real numbers (``dt``,
 #: ``newton_max_iterations`` and ``refresh_interval`` may be None: their defaults).
-#: Fields whose None is the model's default (per system and joints), resolved on construction.
-_MODEL_DEFAULTS = ("dt", "newton_max_iterations")
+#: Fields whose None is the model's default, with their tables per (system, joints), resolved on construction.
+_MODEL_DEFAULTS = {"dt": DEFAULT_DT, "newton_max_iterations": DEFAULT_NEWTON_MAX_ITERATIONS}
 _INTEGER_MINIMUM = {"n_panels": 1, "n_elements": 1, "newton_iterations": 1, "newton_max_iterations": 1,
                     "gauss_points": 2}
 _REAL_FIELDS = ("t_end", "dt", "output_interval", "refresh_interval", "rho_inf", "newton_tol", "newton_stop_tol")
@@ -194,14 +194,14 @@ class Config:
             raise InvalidParameterError(f"joints = {self.joints!r} must be 'clearance' or 'ideal'")
         for name in (*_INTEGER_MINIMUM, *_REAL_FIELDS):  # NumPy scalars as Python numbers (one hash, one program)
             v = getattr(self, name)
-            if v is None and name in _MODEL_DEFAULTS + ("refresh_interval",):
+            if v is None and (name in _MODEL_DEFAULTS or name == "refresh_interval"):
                 continue
             kind = numbers.Integral if name in _INTEGER_MINIMUM else numbers.Real
             if isinstance(v, bool) or not isinstance(v, kind):
                 need = "an integer" if kind is numbers.Integral else "a number"
                 raise InvalidParameterError(f"{name} = {v!r} must be {need} (it is a {type(v).__name__})")
             object.__setattr__(self, name, int(v) if kind is numbers.Integral else float(v))
-        for name, table in (("dt", DEFAULT_DT), ("newton_max_iterations", DEFAULT_NEWTON_MAX_ITERATIONS)):
+        for name, table in _MODEL_DEFAULTS.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, table[self.system, self.joints])
         for name, allowed in (("ccl", ("linear", "cables")), ("newton_stop", ("correction", "contraction")),
@@ -276,7 +276,7 @@ class Config:
         """A copy with ``changes``; a dt or newton_max_iterations at the old model's default follows a change of
         ``system`` or ``joints`` to the new model's default."""
         if {"system", "joints"} & set(changes):
-            for name, table in (("dt", DEFAULT_DT), ("newton_max_iterations", DEFAULT_NEWTON_MAX_ITERATIONS)):
+            for name, table in _MODEL_DEFAULTS.items():
                 if name not in changes and getattr(self, name) == table[self.system, self.joints]:
                     changes[name] = None
         return dataclasses.replace(self, **changes)
