@@ -339,16 +339,14 @@ FLEX_K, FLEX_THETA = 0.3, 1.5 * math.pi
 
 
 @pytest.mark.parametrize("joints, t_end, tight, wide", [
-    # measured |AD - FD| / |FD| at the default dt: ideal (5e-5 s) tight 2.6e-9 (3.7e-10 with three fixed Newton
-    # iterations: the adaptive stop at 1e-9 leaves the primal's differences that much off the tangent), wide
-    # 9.4e-3 (1.1e-2 at dt 1e-4, 2.0e-3 at 2e-5); clearance (2e-5 s) tight 2.9e-5, wide 1.82e-2.
-    # The ideal tight bound is wider, 1e-7: that difference is round-off of a 7.5e-7 s latch-time change and moves
-    # with any change that only reorders floating-point arithmetic: 6.3e-9 and 1.4e-8 under two refactors (the
-    # ANCF force in closed form, the panels in one vmap), 3.5e-8 with XLA's classic CPU fusion emitters
-    # (--xla_cpu_use_fusion_emitters=false); 3.04e-8 at this round's code under XLA's default emitters (wide
-    # 9.43e-3), where derivatives refresh ideal joints at every output (sensitivity.derivative_config; 2.96e-8 at the
-    # simulations' 2 ms). What it guards against, the tangent of an unconverged Newton count (issue 17's 4 %), is
-    # ~1e-2.
+    # measured |AD - FD| / |FD| at the default dt (benchmarks/latch_ad_test_case.py -> latch_ad_test_case.json: this
+    # test's computation under XLA's default CPU code generator and under the classic one tests/conftest.py sets):
+    # ideal (5e-5 s) tight 3.04e-8 default, 6.29e-8 classic; wide 9.43e-3 both (1.1e-2 at dt 1e-4, 2.0e-3 at 2e-5);
+    # clearance (2e-5 s) tight 2.91e-5, wide 1.82e-2 both.
+    # The ideal tight bound, 1e-7, is 1.6x the classic and 3.3x the default reading: that difference is round-off of a
+    # 7.5e-7 s latch-time change and moves with any change that only reorders floating-point arithmetic (2.6e-9 before
+    # two refactors, the ANCF force in closed form and the panels in one vmap; 6.3e-9 and 1.4e-8 after them).
+    # What it guards against, the tangent of an unconverged Newton count (issue 17's 4 %), is ~1e-2.
     ("ideal", 0.8, 1e-7, 3e-2),
     ("clearance", 0.76, 1e-4, 5e-2),
 ])
