@@ -14,9 +14,8 @@ import argparse
 import math
 from pathlib import Path
 
-import jax.numpy as jnp
 import numpy as np
-from gradient_vs_fd import WRT, fd_function
+from gradient_vs_fd import WRT, central_differences, fd_function
 from machine import machine_info
 
 import jaxarray as ja
@@ -33,19 +32,10 @@ def one(refresh: float, t_end: float) -> dict:
     config = ja.Config(system="flexible", joints="ideal", t_end=t_end, refresh_interval=refresh)
     params = ja.Params()
     jac = np.asarray(sensitivity(params, ja.Design(*DESIGN), config, wrt=WRT, mode="forward").jacobian)
-    x0 = np.array(DESIGN)
-    xs = []
-    for k in range(len(WRT)):
-        for sign in (1, -1):
-            x = x0.copy()
-            x[k] += sign * STEP * abs(x0[k])
-            xs.append(x)
-    ys, latch, failed = (np.asarray(a) for a in fd_function(config)(params, jnp.asarray(np.array(xs))))
-    fd = np.stack([(ys[2 * k] - ys[2 * k + 1]) / (2 * STEP * abs(x0[k])) for k in range(len(WRT))], axis=1)
+    (fd,), (moved,), failed = central_differences(fd_function(config), params, np.array(DESIGN), (STEP,))
     with np.errstate(divide="ignore", invalid="ignore"):
         err = np.abs(jac - fd) / np.abs(fd)
-    return {"refresh_interval_s": refresh, "any_failed": bool(failed.any()),
-            "latch_step_moved": bool(np.any(latch[0::2] != latch[1::2])),
+    return {"refresh_interval_s": refresh, "any_failed": failed, "latch_step_moved": any(moved),
             "ad": {n: dict(zip(WRT, jac[i].tolist(), strict=True)) for i, n in enumerate(INDEX_NAMES)},
             "relative_error": {n: dict(zip(WRT, err[i].tolist(), strict=True)) for i, n in enumerate(INDEX_NAMES)}}
 

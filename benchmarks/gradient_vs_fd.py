@@ -59,6 +59,27 @@ def fd_function(config: ja.Config):
     return f
 
 
+def central_differences(f, params: ja.Params, x0: np.ndarray, steps: tuple[float, ...]) -> tuple[list, list, bool]:
+    """Central differences of the indices that ``f`` (:func:`fd_function`) returns, in each design variable at each
+    relative step of ``steps``, from one vmapped call over every +-h pair. Returns (per step the (indices,
+    variables) array of differences, per step and variable whether the plain latch steps of the pair differ, any
+    run failed)."""
+    xs = []
+    for rel in steps:
+        for k in range(len(x0)):
+            for sign in (1, -1):
+                x = x0.copy()
+                x[k] += sign * rel * abs(x0[k])
+                xs.append(x)
+    ys, latch_steps, failed = (np.asarray(a) for a in f(params, jnp.asarray(np.array(xs))))
+    fds, moved = [], []
+    for s, rel in enumerate(steps):
+        rows = [2 * len(x0) * s + 2 * k for k in range(len(x0))]
+        fds.append(np.stack([(ys[i] - ys[i + 1]) / (2 * rel * abs(x0[k])) for k, i in enumerate(rows)], axis=1))
+        moved.append([bool(np.any(latch_steps[i] != latch_steps[i + 1])) for i in rows])
+    return fds, moved, bool(failed.any())
+
+
 def case(system: str, design: tuple[float, float], factor: float | None, t_end: float, fd_cache: dict) -> dict:
     joints = "ideal" if factor is None else "clearance"
     config = derivative_config(ja.Config(system=system, joints=joints, t_end=t_end))  # AD's refresh for the FD too
@@ -69,16 +90,9 @@ def case(system: str, design: tuple[float, float], factor: float | None, t_end: 
     jac = np.asarray(sens.jacobian)
     t_ad = time.perf_counter() - t0
     x0 = np.array(design)
-    xs = []
-    for rel in FD_STEPS:
-        for k in range(2):
-            for sign in (1, -1):
-                x = x0.copy()
-                x[k] += sign * rel * abs(x0[k])
-                xs.append(x)
     f = fd_cache.setdefault(config, fd_function(config))
     t0 = time.perf_counter()
-    ys, latch_steps, failed = (np.asarray(a) for a in f(params, jnp.asarray(np.array(xs))))
+    fds, moved, failed = central_differences(f, params, x0, FD_STEPS)
     t_fd = time.perf_counter() - t0
     out = {"system": system, "joints": joints, "design": {"stiffness": design[0], "residual_preload": design[1]},
            "widths": None if factor is None else ladder(factor), "width_factor": factor, "t_end": t_end,
@@ -86,23 +100,16 @@ def case(system: str, design: tuple[float, float], factor: float | None, t_end: 
            "ad": {n: dict(zip(WRT, jac[i].tolist(), strict=True)) for i, n in enumerate(INDEX_NAMES)},
            "elasticity": {n: {p: float(jac[i, k] * x0[k] / abs(float(sens.values[i])))
                               for k, p in enumerate(WRT)} for i, n in enumerate(INDEX_NAMES)},
-           "fd": {}, "relative_error": {}, "latch_step_changed": {}, "any_failed": bool(failed.any()),
+           "fd": {}, "relative_error": {}, "latch_step_changed": {}, "any_failed": failed,
            "wall_s": {"ad_forward_incl_compile": t_ad, "fd_batch": t_fd}}
-    for s, rel in enumerate(FD_STEPS):
-        fd = np.zeros_like(jac)
-        changed = {}
-        for k, p in enumerate(WRT):
-            i = 4 * s + 2 * k
-            h = rel * abs(x0[k])
-            fd[:, k] = (ys[i] - ys[i + 1]) / (2 * h)
-            changed[p] = bool(np.any(latch_steps[i] != latch_steps[i + 1]))
+    for rel, fd, changed in zip(FD_STEPS, fds, moved, strict=True):
         with np.errstate(divide="ignore", invalid="ignore"):
             err = np.abs(jac - fd) / np.abs(fd)
         key = f"{rel:g}"
         out["fd"][key] = {n: dict(zip(WRT, fd[i].tolist(), strict=True)) for i, n in enumerate(INDEX_NAMES)}
         out["relative_error"][key] = {n: dict(zip(WRT, err[i].tolist(), strict=True))
                                       for i, n in enumerate(INDEX_NAMES)}
-        out["latch_step_changed"][key] = changed
+        out["latch_step_changed"][key] = dict(zip(WRT, changed, strict=True))
     worst = {k: float(np.nanmax([v for row in out["relative_error"][k].values() for v in row.values()]))
              for k in out["relative_error"]}
     print(f"{system:9s} {joints:9s} K={design[0]:.2f} th={design[1] / math.pi:.2f}pi factor={factor} "
