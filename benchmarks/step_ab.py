@@ -16,9 +16,10 @@ from __future__ import annotations
 import argparse
 import os
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
+
+from interleave import interleaved
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,28 +56,16 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         other = Path(tmp) / "other"
         subprocess.run(["git", "worktree", "add", "--detach", "-q", str(other), args.revision], cwd=ROOT, check=True)
-        children = {}
+        children = {label: (["-c", _CHILD, *case], dict(os.environ, PYTHONPATH=str(tree)))
+                    for label, tree in ((args.revision, other), ("working tree", ROOT))}
         try:
-            for label, tree in ((args.revision, other), ("working tree", ROOT)):
-                env = dict(os.environ, PYTHONPATH=str(tree))
-                child = subprocess.Popen([sys.executable, "-c", _CHILD, *case], env=env, stdin=subprocess.PIPE,
-                                         stdout=subprocess.PIPE, text=True, cwd=tmp)
-                print(f"{label:14s} {child.stdout.readline().strip()}", flush=True)  # compiled: wait before the next
-                children[label] = child
-            times = {label: [] for label in children}
-            for _ in range(args.rounds):  # A, B, A, B, ...: both see the same machine load
-                for label, child in children.items():
-                    child.stdin.write("run\n")
-                    child.stdin.flush()
-                    times[label].append(tuple(map(float, child.stdout.readline().split())))
-            for label, ts in times.items():
-                wall, cpu = zip(*ts, strict=True)
-                print(f"{label:14s} step {min(wall):.2f} us/design-step wall, {min(cpu):.2f} CPU (best of {len(ts)}; "
-                      f"wall {list(wall)})")
+            _, runs = interleaved(children, args.rounds, cwd=tmp,
+                                  on_ready=lambda label, line: print(f"{label:14s} {line}", flush=True))
+            for label, lines in runs.items():
+                wall, cpu = zip(*(tuple(map(float, line.split())) for line in lines), strict=True)
+                print(f"{label:14s} step {min(wall):.2f} us/design-step wall, {min(cpu):.2f} CPU "
+                      f"(best of {len(lines)}; wall {list(wall)})")
         finally:
-            for child in children.values():
-                child.stdin.close()
-                child.wait()
             subprocess.run(["git", "worktree", "remove", "--force", str(other)], cwd=ROOT, check=False)
 
 

@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
-import sys
 from pathlib import Path
 
+from interleave import interleaved
 from machine import machine_info
 
 from jaxarray.results import write_json
@@ -57,33 +56,21 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "step_devices.json")
     args = ap.parse_args()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    children, first = {}, {}
-    try:
-        for n in args.devices:
-            child = subprocess.Popen([sys.executable, "-c", _CHILD, str(n), str(args.t_end)], env=env,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-            have, compile_s, f_max, newton = child.stdout.readline().split()  # compiled: wait before the next
-            first[n] = dict(devices=int(have), first_call_s=float(compile_s), max_f_max=float(f_max),
-                            newton_iterations=float(newton))
-            print(n, first[n], flush=True)
-            children[n] = child
-        times = {n: [] for n in children}
-        for _ in range(args.rounds):
-            for n, child in children.items():
-                child.stdin.write("run\n")
-                child.stdin.flush()
-                times[n].append(tuple(map(float, child.stdout.readline().split())))
-    finally:
-        for child in children.values():
-            child.stdin.close()
-            child.wait()
+    children = {n: (["-c", _CHILD, str(n), str(args.t_end)], env) for n in args.devices}
+    ready, runs = interleaved(children, args.rounds, on_ready=lambda n, line: print(n, line, flush=True))
+    first = {}
+    for n, line in ready.items():
+        have, compile_s, f_max, newton = line.split()
+        first[n] = dict(devices=int(have), first_call_s=float(compile_s), max_f_max=float(f_max),
+                        newton_iterations=float(newton))
     rows = []
-    for n, ts in times.items():
-        wall, cpu = zip(*ts, strict=True)
+    for n, lines in runs.items():
+        wall, cpu = zip(*(tuple(map(float, line.split())) for line in lines), strict=True)
         best = wall.index(min(wall))
         rows.append(first[n] | dict(us_per_design_step_wall=wall[best], us_per_design_step_cpu=cpu[best],
                                     wall_runs=list(wall)))
-        print(f"{n} device(s): {min(wall):.2f} us per design-step wall (best of {len(ts)}: {list(wall)})", flush=True)
+        print(f"{n} device(s): {min(wall):.2f} us per design-step wall (best of {len(lines)}: {list(wall)})",
+              flush=True)
     write_json(args.out, dict(benchmark="step_devices", machine=machine_info(), system="flexible",
                               joints="clearance", batch=25, t_end=args.t_end, rounds=args.rounds, rows=rows))
     print("->", args.out)

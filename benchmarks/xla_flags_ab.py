@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 #: The caller's XLA_FLAGS, read before importing jaxarray (which adds its options to them): what both sides start from.
 CALLER_XLA_FLAGS = os.environ.get("XLA_FLAGS", "")
 
+from interleave import interleaved  # noqa: E402
 from machine import machine_info  # noqa: E402
 
 from jaxarray.results import write_json  # noqa: E402
@@ -60,26 +59,15 @@ SIDES = {"jaxarray": {}, "xla defaults": {"JAXARRAY_XLA_FLAGS": "0"}}
 def ab(case: str, batch: int, t_end: float, rounds: int, sides: dict[str, dict[str, str]] = SIDES) -> dict:
     """Both sides of one case and batch size: compile, results, interleaved timed runs. ``sides``: name ->
     environment changes (an ``XLA_FLAGS`` there is added to the caller's)."""
-    kids, row = {}, {"case": case, "batch": batch, "t_end": t_end}
-    try:
-        for side, env in sides.items():
-            flags = f"{CALLER_XLA_FLAGS} {env.get('XLA_FLAGS', '')}".strip()
-            kid = subprocess.Popen([sys.executable, "-c", _CHILD, case, str(batch), str(t_end)],
-                                   env={**os.environ, **env, "XLA_FLAGS": flags}, stdin=subprocess.PIPE,
-                                   stdout=subprocess.PIPE, text=True)
-            tc, calls, iters, fmax, theta = kid.stdout.readline().split()
-            row[side] = dict(compile_s=float(tc), small_calls=int(calls), newton_iterations=float(iters),
-                             f_max=float(fmax), theta_end=float(theta), step_us=[])
-            kids[side] = kid
-        for _ in range(rounds):
-            for side, kid in kids.items():
-                kid.stdin.write("run\n")
-                kid.stdin.flush()
-                row[side]["step_us"].append(float(kid.stdout.readline()))
-    finally:
-        for kid in kids.values():
-            kid.stdin.close()
-            kid.wait()
+    row = {"case": case, "batch": batch, "t_end": t_end}
+    children = {side: (["-c", _CHILD, case, str(batch), str(t_end)],
+                       {**os.environ, **env, "XLA_FLAGS": f"{CALLER_XLA_FLAGS} {env.get('XLA_FLAGS', '')}".strip()})
+                for side, env in sides.items()}
+    ready, runs = interleaved(children, rounds)
+    for side, line in ready.items():
+        tc, calls, iters, fmax, theta = line.split()
+        row[side] = dict(compile_s=float(tc), small_calls=int(calls), newton_iterations=float(iters),
+                         f_max=float(fmax), theta_end=float(theta), step_us=[float(x) for x in runs[side]])
     for side in sides:
         row[side]["best_step_us"] = min(row[side]["step_us"])
     first, second = sides
