@@ -30,9 +30,10 @@ _MULTIPLE_RTOL = 1e-9
 #: ``benchmarks/results/exudyn_side_by_side_intel.json``; on another machine (0.4, 2.5 pi) fails too,
 #: ``exudyn_side_by_side.json``: which of them fail flips with round-off), so flexible ideal-joint runs take 5e-5 s,
 #: where every box design runs. (Those failures hit the Newton cap of 20 of the time: at the cap of 50 that
-#: flexible ideal joints take now the box runs through at 1e-4 s too, ``exudyn_side_by_side_refresh_2ms.json``; the
-#: step was not re-decided.) The flexible F_max of the fastest design is a latch-engagement spike that no step
-#: studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 2.5e-5 s).
+#: flexible ideal joints take now the box runs through at 1e-4 s too, ``exudyn_side_by_side_refresh_2ms.json``; but on
+#: a 9 x 9 grid over the box one design of 81 still diverges at 1e-4 s and none at 5e-5 s,
+#: ``timestep_flexible_ideal_9x9/``, so the step stays.) The flexible F_max of the fastest design is a latch-engagement
+#: spike that no step studied converges (295 / 343 / 313 / 236 N at 2e-4 / 1e-4 / 5e-5 / 2.5e-5 s).
 DEFAULT_DT = {("flexible", "clearance"): 2.0e-5, ("rigid", "clearance"): 2.0e-5,
               ("flexible", "ideal"): 5.0e-5, ("rigid", "ideal"): 1.0e-4}
 #: Longest default interval between refreshes of the Newton iteration matrix [s], per (system, joints)
@@ -62,10 +63,10 @@ DEFAULT_REFRESH_INTERVAL = {("flexible", "clearance"): 2.0e-3, ("rigid", "cleara
 #: cap costs only where a run would otherwise have failed.
 DEFAULT_NEWTON_MAX_ITERATIONS = {("flexible", "clearance"): 20, ("rigid", "clearance"): 20,
                                  ("flexible", "ideal"): 50, ("rigid", "ideal"): 20}
-#: Config fields that must be integers, with their smallest values, and those that must be real numbers (``dt``,
-#: ``newton_max_iterations`` and ``refresh_interval`` may be None: their defaults).
 #: Fields whose None is the model's default, with their tables per (system, joints), resolved on construction.
 _MODEL_DEFAULTS = {"dt": DEFAULT_DT, "newton_max_iterations": DEFAULT_NEWTON_MAX_ITERATIONS}
+#: Config fields that must be integers, with their smallest values, and those that must be real numbers (``dt``,
+#: ``newton_max_iterations`` and ``refresh_interval`` may be None: their defaults).
 _INTEGER_MINIMUM = {"n_panels": 1, "n_elements": 1, "newton_iterations": 1, "newton_max_iterations": 1,
                     "gauss_points": 2}
 _REAL_FIELDS = ("t_end", "dt", "output_interval", "refresh_interval", "rho_inf", "newton_tol", "newton_stop_tol")
