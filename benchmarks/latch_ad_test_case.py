@@ -25,8 +25,9 @@ from jaxarray.results import write_json
 ROOT = Path(__file__).resolve().parents[1]
 #: (joints, t_end [s]) of the test's parametrization.
 CASES = (("ideal", 0.8), ("clearance", 0.76))
-SETTINGS = {"XLA's default code generator": "", "classic code generator (tests/conftest.py)":
-            "--xla_cpu_use_fusion_emitters=false"}
+#: setting -> the code-generator flag, which replaces any the caller's XLA_FLAGS set (the rest of them are kept).
+SETTINGS = {"XLA's default code generator": "--xla_cpu_use_fusion_emitters=true",
+            "classic code generator (tests/conftest.py)": "--xla_cpu_use_fusion_emitters=false"}
 
 _CHILD = """
 import json, math, sys
@@ -52,7 +53,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "latch_ad_test_case.json")
     args = ap.parse_args()
-    caller = os.environ.get("XLA_FLAGS", "")
+    caller = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split()
+                      if not f.startswith("--xla_cpu_use_fusion_emitters="))
     rows = []
     for label, flag in SETTINGS.items():
         env = dict(os.environ, PYTHONPATH=str(ROOT), XLA_FLAGS=f"{caller} {flag}".strip())
